@@ -5,7 +5,7 @@ import json
 import pytest
 import torch
 
-from lerobot_lidea.distill.align_report import AlignReportConfig, run_report
+from lerobot_lidea.distill.align_report import AlignReportConfig, changed_patches, run_report
 from lerobot_lidea.distill.cli_align_report import main as report_main
 from lerobot_lidea.distill.config import PairsConfig
 from lerobot_lidea.distill.encoders import load_encoder, make_tiny_dinov3, save_encoder
@@ -56,6 +56,13 @@ def test_identical_encoders_leave_the_gap_unchanged(assets, tmp_path, capsys):
     assert curves["cross_domain_aligned"] == pytest.approx(curves["cross_domain_unaligned"], abs=1e-6)
     assert summary["paired_cosine_aligned"] == pytest.approx(summary["paired_cosine_unaligned"], abs=1e-6)
     assert summary["gap_closed_fraction"] == pytest.approx(0.0, abs=1e-4)
+    # The drawn hand and gripper differ in pixels, so there are embodiment patches, and they are less similar
+    # across domains than the average patch.
+    assert 0.0 < summary["embodiment_patch_share"] < 1.0
+    assert summary["embodiment_patch_cosine_aligned"] == pytest.approx(
+        summary["embodiment_patch_cosine_unaligned"], abs=1e-6
+    )
+    assert summary["embodiment_patch_cosine_unaligned"] < summary["paired_patch_cosine_unaligned"]
     for name in ("sequence_similarity.png", "pca_patches.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -71,3 +78,12 @@ def test_a_perturbed_student_changes_the_aligned_numbers(assets, tmp_path):
     summary = result["summary"]
     assert summary["paired_cosine_aligned"] != pytest.approx(summary["paired_cosine_unaligned"], abs=1e-4)
     assert all(-1.0 <= value <= 1.0 for key, value in summary.items() if key != "gap_closed_fraction")
+
+
+def test_changed_patches_marks_only_patches_whose_pixels_differ():
+    images_a = torch.zeros(2, 3, 16, 16)
+    images_b = images_a.clone()
+    images_b[0, :, 8:16, 0:8] = 0.5  # the bottom-left patch of frame 0
+    images_b[1, :, 0, 0] = 0.5  # one pixel: mean difference 0.5 / 64 in that patch, below the threshold
+    changed = changed_patches(images_a, images_b, patch=8, threshold=0.05)
+    assert changed.tolist() == [[False, False, True, False], [False, False, False, False]]

@@ -59,6 +59,8 @@ def test_feature_variant_is_zero_when_student_equals_teacher_apart_from_koleo():
     expected_koleo = sum(koleo_loss(crop) for crop in student["global_cls"].unflatten(0, (2, batch)))
     assert losses["koleo"].item() == pytest.approx(expected_koleo.item(), rel=1e-6)
     assert losses["loss"].item() == pytest.approx(0.1 * expected_koleo.item(), abs=1e-6)
+    assert losses["cls_cosine"].item() == pytest.approx(1.0, abs=1e-6)
+    assert losses["patch_cosine"].item() == pytest.approx(1.0, abs=1e-6)
 
 
 def test_prototype_variant_weights_globals_and_locals_by_term_count():

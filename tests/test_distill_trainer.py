@@ -1,6 +1,7 @@
 """Distillation training: frozen teacher, trained student, warm-up phases, exact resume, encoder export."""
 
 import json
+from pathlib import Path
 
 import draccus
 import pytest
@@ -8,11 +9,14 @@ import torch
 from safetensors.torch import load_file
 from transformers import AutoModel
 
+from lerobot_lidea.distill.align_report import AlignReportConfig, run_report
 from lerobot_lidea.distill.cli_distill import main as distill_main
 from lerobot_lidea.distill.config import CropsConfig, DistillConfig, HeadConfig, OptimConfig, PairsConfig
 from lerobot_lidea.distill.encoders import make_tiny_dinov3
 from lerobot_lidea.distill.synthetic_pairs import write_synthetic_pairs
 from lerobot_lidea.distill.trainer import Distiller
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +94,15 @@ def test_warmup_run_freezes_teacher_then_trains_student(assets, tmp_path):
     provenance = json.loads((encoder_dir / "distillation.json").read_text())
     assert provenance["stage"] == 1 and provenance["teacher"] == str(assets["teacher"])
     assert provenance["pairs"]["num_pairs"] == 8
-    assert set(provenance["final_metrics"]) >= {"loss", "dino", "ibot", "koleo", "pairs_per_s"}
+    assert set(provenance["final_metrics"]) >= {
+        "loss",
+        "dino",
+        "ibot",
+        "koleo",
+        "cls_cosine",
+        "patch_cosine",
+        "pairs_per_s",
+    }
     assert (tmp_path / "run" / "checkpoints" / "last").resolve().name == "000005"
 
 
@@ -170,3 +182,35 @@ def test_cli_with_yaml_preset_and_overrides(assets, tmp_path):
     distill_main([f"--config_path={config_path}", f"--output_dir={tmp_path / 'cli'}", "--steps=1"])
     assert (tmp_path / "cli" / "encoder" / "config.json").is_file()
     assert "steps: 1" in (tmp_path / "cli" / "distill_config.yaml").read_text()
+
+
+def test_tiny_preset_raises_paired_similarity_on_its_training_pairs(assets, tmp_path):
+    """The tiny preset (head-free) must move the student's features of I_P towards the teacher's of I_H."""
+    cfg = draccus.parse(
+        DistillConfig,
+        config_path=CONFIGS / "distill_tiny.yaml",
+        args=[
+            f"--teacher={assets['teacher']}",
+            "--pairs.repo_id=local/pairs",
+            f"--pairs.root={assets['stage1']}",
+            f"--output_dir={tmp_path / 'run'}",
+            "--steps=40",
+            "--batch_size=4",
+            "--crops.teacher_size=[32,32]",
+            "--crops.global_size=32",
+            "--save_freq=40",
+        ],
+    )
+    encoder_dir = Distiller(cfg).train()
+    summary = run_report(
+        AlignReportConfig(
+            teacher=str(assets["teacher"]),
+            student=str(encoder_dir),
+            pairs=PairsConfig("local/pairs", str(assets["stage1"])),
+            output_dir=str(tmp_path / "report"),
+            device="cpu",
+        )
+    )["summary"]
+    assert summary["paired_patch_cosine_aligned"] > summary["paired_patch_cosine_unaligned"] + 0.01
+    assert summary["paired_cosine_aligned"] > summary["paired_cosine_unaligned"]
+    assert summary["cross_domain_aligned_mean"] > summary["cross_domain_unaligned_mean"]

@@ -29,7 +29,7 @@ from tqdm import tqdm
 from lerobot_lidea.cli.report import write_report
 from lerobot_lidea.sim.tasks import make_task
 
-REPO_CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+PRESETS = Path(__file__).resolve().parents[1] / "configs"  # also the repository's configs/ (a symlink)
 
 
 @dataclass
@@ -46,7 +46,7 @@ class PipelineConfig:
     train_batch_size: int = 8
     eval_episodes: int = 5
     seed: int = 0
-    policy_preset: str = str(REPO_CONFIGS / "lidea_tiny.yaml")
+    policy_preset: str = str(PRESETS / "lidea_tiny.yaml")
     stages: list[str] = field(default_factory=list)  # empty = all
 
     def __post_init__(self) -> None:

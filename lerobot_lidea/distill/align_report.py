@@ -11,8 +11,10 @@ robot):
 
 ``E_H`` is the frozen teacher, so "unaligned" and "aligned" differ only in the encoder of the student domain.
 Also reported: the frame-paired similarity ``cos(teacher(I_H[t]), encoder(I_P[t]))`` before/after (CLS and
-per-patch, the features the policy consumes), and a PCA of the patch features of one pair (teacher on the
-human frame, teacher and student on the pseudo-robot frame).
+per-patch, the features the policy consumes), the same per-patch similarity over the *embodiment patches* only
+(patches whose pixels differ between the paired frames by more than ``changed_patch_threshold``: the hand or
+arm, where the domains differ; elsewhere both encoders see the same pixels), and a PCA of the patch features
+of one pair (teacher on the human frame, teacher and student on the pseudo-robot frame).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from transformers import DINOv3ViTModel  # noqa: E402
 
 from lerobot_lidea.dataset import contract  # noqa: E402
 from lerobot_lidea.distill.config import PairsConfig  # noqa: E402
-from lerobot_lidea.distill.crops import full_image  # noqa: E402
+from lerobot_lidea.distill.crops import full_image, resized_image  # noqa: E402
 from lerobot_lidea.distill.encoders import EncoderTokens, encode, load_encoder  # noqa: E402
 from lerobot_lidea.distill.pairs_dataset import check_pair_keys, open_pairs_dataset, pair_image_keys  # noqa: E402
 
@@ -60,6 +62,8 @@ class AlignReportConfig:
     max_frames: int | None = None
     # Pair shown in the PCA figure: the middle frame of this (loaded) sequence.
     pca_sequence: int = 0
+    # Mean absolute pixel difference (RGB in [0, 1]) above which a patch counts as an embodiment patch.
+    changed_patch_threshold: float = 0.05
     batch_size: int = 32
     device: str = "cuda" if torch.cuda.is_available() else "cpu"
 
@@ -107,6 +111,15 @@ def _encode_all(
     )
 
 
+def changed_patches(
+    images_a: torch.Tensor, images_b: torch.Tensor, patch: int, threshold: float
+) -> torch.Tensor:
+    """``(T, h * w)`` bool: patches whose mean absolute pixel difference between the paired frames exceeds
+    ``threshold`` (``(T, 3, H, W)`` float [0, 1] images of the encoder's input size)."""
+    difference = (images_a - images_b).abs().mean(dim=1, keepdim=True)
+    return (F.avg_pool2d(difference, patch) > threshold).flatten(1)
+
+
 def _mean_curve(curves: list[torch.Tensor]) -> list[float]:
     """Per-frame mean over sequences of different lengths (frame ``t`` over the sequences that reach it)."""
     length = max(len(curve) for curve in curves)
@@ -149,6 +162,7 @@ def run_report(cfg: AlignReportConfig) -> dict:
 
     curves: dict[str, list[torch.Tensor]] = {name: [] for name in CURVES}
     paired_before, paired_after, patches_before, patches_after = [], [], [], []
+    changed_before, changed_after, changed_share = [], [], []
     encoded = []
     for sequence in sequences:
         teacher_own = _encode_all(teacher, sequence[teacher_key], size_hw, cfg.batch_size)
@@ -166,6 +180,15 @@ def run_report(cfg: AlignReportConfig) -> dict:
         patches_after.append(
             F.cosine_similarity(teacher_own.patches, student_other.patches, dim=-1).flatten()
         )
+        changed = changed_patches(
+            resized_image(sequence[teacher_key], size_hw),
+            resized_image(sequence[student_key], size_hw),
+            patch,
+            cfg.changed_patch_threshold,
+        ).flatten()
+        changed_share.append(changed.float())
+        changed_before.append(patches_before[-1][changed])
+        changed_after.append(patches_after[-1][changed])
 
     mean_curves = {name: _mean_curve(values) for name, values in curves.items()}
     summary = {f"{name}_mean": float(np.mean(values)) for name, values in mean_curves.items()}
@@ -176,6 +199,14 @@ def run_report(cfg: AlignReportConfig) -> dict:
     summary["paired_cosine_aligned"] = float(torch.cat(paired_after).mean())
     summary["paired_patch_cosine_unaligned"] = float(torch.cat(patches_before).mean())
     summary["paired_patch_cosine_aligned"] = float(torch.cat(patches_after).mean())
+    summary["embodiment_patch_share"] = float(torch.cat(changed_share).mean())
+    has_changed = bool(torch.cat(changed_share).any())
+    summary["embodiment_patch_cosine_unaligned"] = (
+        float(torch.cat(changed_before).mean()) if has_changed else None
+    )
+    summary["embodiment_patch_cosine_aligned"] = (
+        float(torch.cat(changed_after).mean()) if has_changed else None
+    )
     report = {
         "teacher": cfg.teacher,
         "student": cfg.student,

@@ -60,10 +60,14 @@ def roi_crop_box(
     return place(y0, y1, crop_h, height), place(x0, x1, crop_w, width), crop_h, crop_w
 
 
+def resized_image(image: torch.Tensor, size_hw: tuple[int, int]) -> torch.Tensor:
+    """Float [0, 1] image(s) ``(..., 3, H, W)`` resized to ``size_hw`` (bicubic, antialiased), in [0, 1]."""
+    return TF.resize(image, list(size_hw), InterpolationMode.BICUBIC, antialias=True).clamp(0.0, 1.0)
+
+
 def full_image(image: torch.Tensor, size_hw: tuple[int, int]) -> torch.Tensor:
     """The whole float [0, 1] image resized to ``size_hw`` and ImageNet-normalised (what a teacher sees)."""
-    resized = TF.resize(image, list(size_hw), InterpolationMode.BICUBIC, antialias=True).clamp(0.0, 1.0)
-    return TF.normalize(resized, IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD)
+    return TF.normalize(resized_image(image, size_hw), IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD)
 
 
 def normalised_xyxy(box: CropBox, image_hw: tuple[int, int]) -> torch.Tensor:

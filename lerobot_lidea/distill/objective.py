@@ -75,7 +75,9 @@ class DistillObjective:
         teacher_heads: PrototypeHeads | None,
         teacher_temp: float,
     ) -> dict[str, torch.Tensor]:
-        """Returns ``loss`` (the weighted total) and its parts ``dino``, ``ibot``, ``koleo`` (unweighted)."""
+        """Returns ``loss`` (the weighted total), its parts ``dino``, ``ibot``, ``koleo`` (unweighted) and, in
+        both head modes, the raw-feature agreement ``cls_cosine`` / ``patch_cosine`` of the global crops with
+        the teacher (CLS; patches under the same image region), showing a run drifting in feature space."""
         loss_cfg = self.cfg.loss
         batch = teacher.cls.shape[0]
         n_global = self.cfg.crops.n_global
@@ -86,7 +88,17 @@ class DistillObjective:
         global_cls = student["global_cls"].unflatten(0, (n_global, batch))
         koleo = sum(koleo_loss(crop_cls) for crop_cls in global_cls) if loss_cfg.koleo_weight else dino * 0
         total = loss_cfg.dino_weight * dino + loss_cfg.ibot_weight * ibot + loss_cfg.koleo_weight * koleo
-        return {"loss": total, "dino": dino.detach(), "ibot": ibot.detach(), "koleo": koleo.detach()}
+        with torch.no_grad():
+            cls_cosine = 1.0 - cosine_distance(student["global_cls"], teacher.cls.repeat(n_global, 1)).mean()
+            patch_cosine = 1.0 - cosine_distance(student["global_patches"], teacher.patch_targets).mean()
+        return {
+            "loss": total,
+            "dino": dino.detach(),
+            "ibot": ibot.detach(),
+            "koleo": koleo.detach(),
+            "cls_cosine": cls_cosine,
+            "patch_cosine": patch_cosine,
+        }
 
     def _combine_dino(self, global_term: torch.Tensor, local_term: torch.Tensor | None) -> torch.Tensor:
         if local_term is None:

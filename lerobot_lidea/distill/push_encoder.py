@@ -16,7 +16,7 @@ from huggingface_hub import HfApi, ModelCard, ModelCardData
 
 from lerobot_lidea.distill.trainer import PROVENANCE_FILE
 
-DEFAULT_CARD_TEMPLATE = Path(__file__).resolve().parents[2] / "hub_cards" / "encoder_card.md"
+DEFAULT_CARD_TEMPLATE = Path(__file__).resolve().parents[1] / "hub_cards" / "encoder_card.md"
 STAGE_DESCRIPTIONS = {
     1: "human -> pseudo-robot: the student E_P matches the frozen DINOv3 teacher E_H on paired frames",
     2: "pseudo-robot -> real robot: the student E_R matches the frozen stage-1 encoder E_P on paired frames",

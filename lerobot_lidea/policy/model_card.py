@@ -15,7 +15,7 @@ if TYPE_CHECKING:
 
     from lerobot_lidea.policy.modeling_lidea import LideaPolicy
 
-CARD_TEMPLATE = Path(__file__).resolve().parents[2] / "hub_cards" / "lidea_policy_card.md"
+CARD_TEMPLATE = Path(__file__).resolve().parents[1] / "hub_cards" / "lidea_policy_card.md"
 
 
 def render_model_card(

@@ -15,7 +15,6 @@ sin/cos codes → readout transformer → ConditionalUnet1D + DDIM over the norm
 
 from __future__ import annotations
 
-import logging
 from collections import deque
 from typing import TYPE_CHECKING, Any
 
@@ -36,7 +35,7 @@ from lerobot_lidea.policy.dense_encoder import backbone_feature_dim
 from lerobot_lidea.policy.dense_features_step import dense_features_key
 from lerobot_lidea.policy.diffusion_head import DiffusionActionHead
 from lerobot_lidea.policy.encoder_routing import embodiment_ids
-from lerobot_lidea.policy.model_card import CARD_TEMPLATE, render_model_card
+from lerobot_lidea.policy.model_card import render_model_card
 from lerobot_lidea.policy.position_encoding import SparsePositionalEncoding
 from lerobot_lidea.policy.sparse import SparseVoxels, cloud_encoder, scene_encoder, sparse_quantize
 from lerobot_lidea.policy.spatial_aligner import SpatialAligner, patch_centres
@@ -236,9 +235,6 @@ class LideaPolicy(PreTrainedPolicy):
         dataset_meta: LeRobotDatasetMetadata | None = None,
     ) -> ModelCard:
         """The LIDEA card (``hub_cards/lidea_policy_card.md``), used by ``push_model_to_hub``."""
-        if not CARD_TEMPLATE.is_file():
-            logging.warning(f"{CARD_TEMPLATE} not found (installed without hub_cards/): using LeRobot's card")
-            return super().generate_model_card(dataset_repo_id, model_type, license, tags, cfg, dataset_meta)
         card = render_model_card(self, dataset_repo_id, license, tags, cfg, dataset_meta)
         card.validate()
         return card
