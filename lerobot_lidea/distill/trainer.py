@@ -73,6 +73,22 @@ def _check_resumable(cfg: DistillConfig, output: Path) -> None:
         )
 
 
+def check_process_count(num_processes: int, environ: dict[str, str] | None = None) -> None:
+    """Refuses to run when a launcher started ``WORLD_SIZE`` processes but ``accelerate`` sees another number.
+
+    Each process would then act as the only one and they would overwrite each other's checkpoints (e.g.
+    ``torchrun`` on CPU without ``ACCELERATE_USE_CPU=1``).
+    """
+    world_size = int((os.environ if environ is None else environ).get("WORLD_SIZE", "1"))
+    if world_size != num_processes:
+        raise RuntimeError(
+            f"WORLD_SIZE={world_size} processes were launched but accelerate runs {num_processes}; "
+            "launch with "
+            "`accelerate launch --multi_gpu --num_processes=N ...` on GPUs, or on CPU with "
+            "`ACCELERATE_USE_CPU=1 torchrun --nproc_per_node=N ...`"
+        )
+
+
 def _make_heads(hidden_size: int, cfg: DistillConfig) -> PrototypeHeads:
     head = cfg.head
     return PrototypeHeads(
@@ -100,6 +116,7 @@ class Distiller:
             # The frozen backbone of the head warm-up takes no part in the loss.
             kwargs_handlers=[DistributedDataParallelKwargs(find_unused_parameters=warmup)],
         )
+        check_process_count(self.accelerator.num_processes)
         self._prepare_output_dir()
         set_seed(cfg.seed)
         device = self.accelerator.device
