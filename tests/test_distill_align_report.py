@@ -56,13 +56,13 @@ def test_identical_encoders_leave_the_gap_unchanged(assets, tmp_path, capsys):
     assert curves["cross_domain_aligned"] == pytest.approx(curves["cross_domain_unaligned"], abs=1e-6)
     assert summary["paired_cosine_aligned"] == pytest.approx(summary["paired_cosine_unaligned"], abs=1e-6)
     assert summary["gap_closed_fraction"] == pytest.approx(0.0, abs=1e-4)
-    # The drawn hand and gripper differ in pixels, so there are embodiment patches, and they are less similar
+    # The drawn hand and gripper differ in pixels, so there are differing patches, and they are less similar
     # across domains than the average patch.
-    assert 0.0 < summary["embodiment_patch_share"] < 1.0
-    assert summary["embodiment_patch_cosine_aligned"] == pytest.approx(
-        summary["embodiment_patch_cosine_unaligned"], abs=1e-6
+    assert 0.0 < summary["differing_patch_share"] < 1.0
+    assert summary["differing_patch_cosine_aligned"] == pytest.approx(
+        summary["differing_patch_cosine_unaligned"], abs=1e-6
     )
-    assert summary["embodiment_patch_cosine_unaligned"] < summary["paired_patch_cosine_unaligned"]
+    assert summary["differing_patch_cosine_unaligned"] < summary["paired_patch_cosine_unaligned"]
     for name in ("sequence_similarity.png", "pca_patches.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

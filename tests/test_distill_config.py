@@ -37,5 +37,11 @@ def test_cli_overrides_reach_nested_fields():
     assert (cfg.stage, cfg.head_mode, cfg.lr, cfg.pairs.root) == (2, "warmup", 3e-4, "/x")
     # draccus wraps the config's ValueError; the cause names the offending option.
     with pytest.raises(ParsingError) as error:
-        draccus.parse(DistillConfig, config_path=CONFIGS / "distill_tiny.yaml", args=["--stage=2"])
+        draccus.parse(
+            DistillConfig, config_path=CONFIGS / "distill_tiny.yaml", args=["--stage=2", "--crops.n_local=2"]
+        )
     assert "--crops.roi_prob must be 0 for stage 2" in str(error.value.__cause__)
+    # Without local crops there are no RoInt crops, so the tiny preset runs stage 2 as it is.
+    assert (
+        draccus.parse(DistillConfig, config_path=CONFIGS / "distill_tiny.yaml", args=["--stage=2"]).stage == 2
+    )

@@ -11,10 +11,10 @@ robot):
 
 ``E_H`` is the frozen teacher, so "unaligned" and "aligned" differ only in the encoder of the student domain.
 Also reported: the frame-paired similarity ``cos(teacher(I_H[t]), encoder(I_P[t]))`` before/after (CLS and
-per-patch, the features the policy consumes), the same per-patch similarity over the *embodiment patches* only
-(patches whose pixels differ between the paired frames by more than ``changed_patch_threshold``: the hand or
-arm, where the domains differ; elsewhere both encoders see the same pixels), and a PCA of the patch features
-of one pair (teacher on the human frame, teacher and student on the pseudo-robot frame).
+per-patch, the features the policy consumes), the same per-patch similarity over the *differing patches* only
+(patches whose pixels differ between the paired frames by more than ``changed_patch_threshold``: in stage 1
+the hand or arm, elsewhere both encoders see the same pixels; in stage 2 most patches), and a PCA of the patch
+features of one pair (teacher on the human frame, teacher and student on the pseudo-robot frame).
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ class AlignReportConfig:
     max_frames: int | None = None
     # Pair shown in the PCA figure: the middle frame of this (loaded) sequence.
     pca_sequence: int = 0
-    # Mean absolute pixel difference (RGB in [0, 1]) above which a patch counts as an embodiment patch.
+    # Mean absolute pixel difference (RGB in [0, 1]) above which a patch counts as differing.
     changed_patch_threshold: float = 0.05
     batch_size: int = 32
     device: str = "cuda" if torch.cuda.is_available() else "cpu"
@@ -199,12 +199,12 @@ def run_report(cfg: AlignReportConfig) -> dict:
     summary["paired_cosine_aligned"] = float(torch.cat(paired_after).mean())
     summary["paired_patch_cosine_unaligned"] = float(torch.cat(patches_before).mean())
     summary["paired_patch_cosine_aligned"] = float(torch.cat(patches_after).mean())
-    summary["embodiment_patch_share"] = float(torch.cat(changed_share).mean())
+    summary["differing_patch_share"] = float(torch.cat(changed_share).mean())
     has_changed = bool(torch.cat(changed_share).any())
-    summary["embodiment_patch_cosine_unaligned"] = (
+    summary["differing_patch_cosine_unaligned"] = (
         float(torch.cat(changed_before).mean()) if has_changed else None
     )
-    summary["embodiment_patch_cosine_aligned"] = (
+    summary["differing_patch_cosine_aligned"] = (
         float(torch.cat(changed_after).mean()) if has_changed else None
     )
     report = {
@@ -238,8 +238,8 @@ def _plot_curves(curves: dict[str, list[float]], teacher_key: str, student_key: 
     teacher_name, student_name = _short(teacher_key), _short(student_key)
     labels = {
         "in_sequence": f"in-sequence mean: E({student_name}[0]) vs E({student_name}[t])",
-        "cross_domain_unaligned": f"cross-domain, no alignment: DINO({teacher_name}[0]) vs "
-        f"DINO({student_name}[t])",
+        "cross_domain_unaligned": f"cross-domain, no alignment: E_T({teacher_name}[0]) vs "
+        f"E_T({student_name}[t])",
         "cross_domain_aligned": f"cross-domain, aligned: E_T({teacher_name}[0]) vs E_S({student_name}[t])",
     }
     colours = {

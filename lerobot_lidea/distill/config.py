@@ -38,7 +38,8 @@ class CropsConfig:
     global_scale: tuple[float, float] = (0.32, 1.0)
     local_scale: tuple[float, float] = (0.05, 0.32)
     aspect_ratio: tuple[float, float] = (3 / 4, 4 / 3)
-    # Probability that a local crop is a Region-of-Interaction crop (stage 1 only; must be 0 for stage 2).
+    # Probability that a local crop is a Region-of-Interaction crop (stage 1 only; must be 0 for stage 2
+    # whenever there are local crops).
     roi_prob: float = 0.5
     # Extra context around the RoI box: the crop side is at least (1 + roi_margin) x the box side.
     roi_margin: float = 0.25
@@ -143,7 +144,7 @@ class DistillConfig:
     def __post_init__(self) -> None:
         if self.stage not in (1, 2):
             raise ValueError(f"--stage must be 1 or 2, got {self.stage!r}")
-        if self.stage == 2 and self.crops.roi_prob > 0:
+        if self.stage == 2 and self.crops.roi_prob > 0 and self.crops.n_local > 0:
             raise ValueError(
                 "--crops.roi_prob must be 0 for stage 2 (pseudo -> real uses standard multi-crop, "
                 "no RoInt crops)"
