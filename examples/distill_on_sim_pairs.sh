@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Transitive distillation on simulator pairs, CPU, about 12 minutes on 2 cores (docs/distillation.md):
+# Transitive distillation on simulator pairs, CPU, about 14 minutes on 2 cores (docs/distillation.md):
 #   stage 1: teacher E_H = a tiny random DINOv3, student E_P, on (human, pseudo-robot) pairs;
-#   stage 2: teacher E_P (the stage-1 student), student E_R, on (pseudo-robot, robot) pairs.
+#   stage 2: teacher E_P (the stage-1 student), student E_R, on (pseudo-robot, robot) pairs;
+#   transitive check: E_H on human frames against E_H / E_P / E_R on the real-like robot frames of the same
+#   held-out states (stage-1 triplets).
 # Each stage trains on 64 sequences and is reported (`lidea-align-report`) on 8 held-out sequences (other
 # seeds): "before" = the stage's teacher on both domains, "after" = the distilled student. Rerunning skips the
 # steps whose output is complete and resumes an interrupted distillation.
@@ -33,10 +35,19 @@ run_stage() {  # run_stage STAGE TEACHER
 run_stage 1 $OUT/tiny_dinov3
 run_stage 2 $OUT/stage1/distill/encoder
 
+TRIPLETS=$OUT/transitive/triplets_heldout
+[ -f $TRIPLETS/meta/info.json ] || lidea-sim-pairs --stage=1 --real_like_robot=true $PAIRS --num_frames=64 \
+  --seed=1000 --repo_id=local/sim_triplets_heldout --root=$TRIPLETS
+for run in E_H:$OUT/tiny_dinov3 E_P:$OUT/stage1/distill/encoder E_R:$OUT/stage2/distill/encoder; do
+  lidea-align-report --teacher=$OUT/tiny_dinov3 --student=${run#*:} --student_image_key=observation.images.robot \
+    --pairs.repo_id=local/sim_triplets_heldout --pairs.root=$TRIPLETS --output_dir=$OUT/transitive/align_${run%%:*}
+done
+
 python - "$OUT" <<'PY'
 import json, sys
-for stage in (1, 2):
-    for run in ("before", "after"):
-        summary = json.load(open(f"{sys.argv[1]}/stage{stage}/align_{run}/align_report.json"))["summary"]
-        print(f"stage {stage} {run}:", {key: round(value, 4) for key, value in summary.items() if value is not None})
+reports = [(f"stage {s} {run}", f"stage{s}/align_{run}") for s in (1, 2) for run in ("before", "after")]
+reports += [(f"human vs robot, robot frames by {e}", f"transitive/align_{e}") for e in ("E_H", "E_P", "E_R")]
+for name, folder in reports:
+    summary = json.load(open(f"{sys.argv[1]}/{folder}/align_report.json"))["summary"]
+    print(f"{name}:", {key: round(value, 4) for key, value in summary.items() if value is not None})
 PY

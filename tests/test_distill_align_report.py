@@ -87,3 +87,14 @@ def test_changed_patches_marks_only_patches_whose_pixels_differ():
     images_b[1, :, 0, 0] = 0.5  # one pixel: mean difference 0.5 / 64 in that patch, below the threshold
     changed = changed_patches(images_a, images_b, patch=8, threshold=0.05)
     assert changed.tolist() == [[False, False, True, False], [False, False, False, False]]
+
+
+def test_student_image_key_selects_the_student_domain(assets, tmp_path):
+    # The teacher on the human frames as "student domain": the cross-domain curves become in-sequence ones.
+    summary = report(
+        assets, assets["teacher"], tmp_path / "same", student_image_key="observation.images.human"
+    )["summary"]
+    assert summary["paired_cosine_unaligned"] == pytest.approx(1.0, abs=1e-5)
+    assert summary["differing_patch_share"] == 0.0 and summary["differing_patch_cosine_aligned"] is None
+    with pytest.raises(ValueError, match="lacks \\['observation.images.robot'\\]"):
+        report(assets, assets["teacher"], tmp_path / "x", student_image_key="observation.images.robot")

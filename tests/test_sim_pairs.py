@@ -34,8 +34,12 @@ def test_pseudo_robot_gripper_lands_on_the_fingertips(human_sim_at_grasp):
     keypoints = sim.hand_keypoints()
     tip_midpoint = (keypoints[4] + keypoints[8]) / 2
     state_before = sim.get_state()
-    pair = render_stage1_pair(sim)
+    pair = render_stage1_pair(sim, real_like_rng=np.random.default_rng(0))
     np.testing.assert_array_equal(sim.get_state(), state_before)  # the human scene is restored
+    # The triplet's third image: the same pseudo-robot state in the real-like style.
+    assert pair.real_like_robot.shape == pair.second.shape
+    assert np.abs(pair.real_like_robot.astype(float) - pair.second.astype(float)).mean() > 5.0
+    np.testing.assert_array_equal(render_stage1_pair(sim).second, pair.second)
     assert pair.pseudo_robot.ik_residual < 1e-3
     with pseudo_robot(sim, pair.pseudo_robot.T_base_tcp, pair.pseudo_robot.opening) as posed:
         tcp = sim.tcp_pose()

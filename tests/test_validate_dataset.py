@@ -130,3 +130,11 @@ def test_pair_dataset_roi_box(tmp_path):
         ("roi_box inside image", 1),
         ("roi_box inside image", 2),
     ]
+
+
+def test_stage_one_triplets_add_the_robot_image_only_to_stage_one():
+    keys = set(contract.pair_features(1, height=32, width=48, with_robot=True))
+    assert {contract.PAIR_HUMAN_KEY, contract.PAIR_PSEUDO_ROBOT_KEY, contract.PAIR_ROBOT_KEY} <= keys
+    assert contract.PAIR_ROBOT_KEY not in contract.pair_features(1, height=32, width=48)
+    with pytest.raises(ValueError, match="with_robot"):
+        contract.pair_features(2, with_robot=True)

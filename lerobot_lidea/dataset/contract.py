@@ -107,19 +107,24 @@ def demo_features(
 
 
 def pair_features(
-    stage: int, height: int = 288, width: int = 512, use_videos: bool = False
+    stage: int, height: int = 288, width: int = 512, use_videos: bool = False, with_robot: bool = False
 ) -> dict[str, dict]:
     """Features of a paired distillation dataset: stage 1 {human, pseudo_robot}, stage 2 {pseudo_robot,
     robot}.
 
     One episode = one sequence of strictly paired frames; ``observation.roi_box`` is the Region-of-Interaction
-    box ``[x_min, y_min, x_max, y_max]`` in pixels of the (shared) image frame.
+    box ``[x_min, y_min, x_max, y_max]`` in pixels of the (shared) image frame. ``with_robot`` adds
+    ``observation.images.robot`` to stage 1 (the pseudo-robot state as the real robot would look): triplets
+    for checking the transitive alignment ``E_H(I_H) ~ E_R(I_R)``.
     """
     if stage not in (1, 2):
         raise ValueError(f"stage must be 1 or 2, got {stage!r}")
+    if with_robot and stage != 1:
+        raise ValueError("with_robot adds the robot image to stage-1 pairs; stage-2 pairs always have it")
     visual = "video" if use_videos else "image"
     hwc = ["height", "width", "channels"]
     keys = (PAIR_HUMAN_KEY, PAIR_PSEUDO_ROBOT_KEY) if stage == 1 else (PAIR_PSEUDO_ROBOT_KEY, PAIR_ROBOT_KEY)
+    keys += (PAIR_ROBOT_KEY,) if with_robot else ()
     features = {k: {"dtype": visual, "shape": (height, width, 3), "names": hwc} for k in keys}
     features[ROI_BOX_KEY] = {"dtype": "float32", "shape": (4,), "names": ["x_min", "y_min", "x_max", "y_max"]}
     return features

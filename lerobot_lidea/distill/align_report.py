@@ -56,6 +56,9 @@ class AlignReportConfig:
     output_dir: str = ""
     # 1 or 2; None infers it from the dataset's image keys.
     stage: int | None = None
+    # Image key of the student domain instead of the stage's own, e.g. observation.images.robot on stage-1
+    # triplets (`lidea-sim-pairs --real_like_robot=true`) to check E_H(human) ~ E_R(robot) after both stages.
+    student_image_key: str | None = None
     # (height, width) the encoders see; None = the dataset's image size floored to the patch size.
     image_size: tuple[int, int] | None = None
     max_episodes: int = 32
@@ -79,6 +82,8 @@ def load_sequences(cfg: AlignReportConfig) -> tuple[list[dict[str, torch.Tensor]
     dataset = open_pairs_dataset(cfg.pairs)
     stage = cfg.stage or (1 if contract.PAIR_HUMAN_KEY in dataset.meta.features else 2)
     keys = pair_image_keys(stage)
+    if cfg.student_image_key is not None:
+        keys = (keys[0], cfg.student_image_key)
     check_pair_keys(dataset, keys)
     episode_of_row = dataset.hf_dataset.select_columns(["episode_index"])["episode_index"]
     frames: dict[int, dict[str, list[torch.Tensor]]] = defaultdict(lambda: defaultdict(list))

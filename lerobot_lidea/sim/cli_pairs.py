@@ -50,10 +50,17 @@ class SimPairsConfig:
     use_videos: bool = False
     num_workers: int = 1
     sequences_per_shard: int = 5
+    # Stage 1: also write observation.images.robot, the pseudo-robot state in the real-like style (triplets
+    # for checking E_H(I_H) ~ E_R(I_R) after both stages).
+    real_like_robot: bool = False
 
     def __post_init__(self) -> None:
         if self.stage not in (1, 2):
             raise ValueError(f"--stage must be 1 or 2, got {self.stage}")
+        if self.real_like_robot and self.stage != 1:
+            raise ValueError(
+                "--real_like_robot=true is for --stage=1 (stage-2 pairs always have the robot image)"
+            )
         make_task(self.task)  # validates the name
         for name in ("num_frames", "frames_per_sequence", "frame_stride"):
             if getattr(self, name) < 1:
@@ -80,7 +87,7 @@ def record_pair_sequence(sim: TabletopSim, cfg: SimPairsConfig, seed: int, on_pa
         stages.update(sim.task.stage_conditions(sim))
         if step % cfg.frame_stride == cfg.frame_stride - 1:
             if cfg.stage == 1:
-                pair = render_stage1_pair(sim, q_previous)
+                pair = render_stage1_pair(sim, q_previous, rng if cfg.real_like_robot else None)
                 q_previous = pair.pseudo_robot.joints
             else:
                 pair = render_stage2_pair(sim, rng)
@@ -93,7 +100,13 @@ def write_pair_shard(cfg: SimPairsConfig, shard: Shard, repo_id: str, root: Path
     camera = D415Config(width=cfg.image_width, height=cfg.image_height)
     sim = TabletopSim(make_task(cfg.task), SimConfig(camera=camera))
     first_key, second_key = cfg.pair_keys
-    features = contract.pair_features(cfg.stage, cfg.image_height, cfg.image_width, use_videos=cfg.use_videos)
+    features = contract.pair_features(
+        cfg.stage,
+        cfg.image_height,
+        cfg.image_width,
+        use_videos=cfg.use_videos,
+        with_robot=cfg.real_like_robot,
+    )
     dataset = create_dataset(repo_id, root, features, cfg.use_videos)
     results = []
     try:
@@ -104,9 +117,14 @@ def write_pair_shard(cfg: SimPairsConfig, shard: Shard, repo_id: str, root: Path
 
             def add(pair, frames=frames, frames_wanted=frames_wanted):
                 if len(frames) < frames_wanted:
-                    frames.append(
-                        {first_key: pair.first, second_key: pair.second, contract.ROI_BOX_KEY: pair.roi_box}
-                    )
+                    frame = {
+                        first_key: pair.first,
+                        second_key: pair.second,
+                        contract.ROI_BOX_KEY: pair.roi_box,
+                    }
+                    if pair.real_like_robot is not None:
+                        frame[contract.PAIR_ROBOT_KEY] = pair.real_like_robot
+                    frames.append(frame)
 
             stages = record_pair_sequence(sim, cfg, seed, add)
             for frame in frames:

@@ -108,17 +108,29 @@ class PairFrame:
     second: np.ndarray  # stage 1: pseudo-robot image; stage 2: robot (real-like style) image
     roi_box: np.ndarray
     pseudo_robot: PseudoRobotPose | None = None
+    # Stage 1 with ``real_like_rng``: the pseudo-robot state in the real-like style (a transitive triplet).
+    real_like_robot: np.ndarray | None = None
 
 
-def render_stage1_pair(sim: TabletopSim, q_start=None) -> PairFrame:
-    """Human frame + pseudo-robot at the fitted virtual gripper (``sim`` must be in the human embodiment)."""
+def render_real_like(sim: TabletopSim, rng: np.random.Generator) -> np.ndarray:
+    """The current state in the real-like style, through the simulated camera response."""
+    with sim.appearance.styled(RenderStyle.REAL_LIKE):
+        return real_camera_response(sim.render(depth=False, hand_mask=False)["rgb"], rng)
+
+
+def render_stage1_pair(
+    sim: TabletopSim, q_start=None, real_like_rng: np.random.Generator | None = None
+) -> PairFrame:
+    """Human frame + pseudo-robot at the fitted virtual gripper (``sim`` must be in the human embodiment);
+    with ``real_like_rng`` also that pseudo-robot state in the real-like style."""
     if sim.embodiment is not Embodiment.HUMAN:
         raise ValueError("stage-1 pairs are rendered from a human-embodiment scene")
     human = sim.render(depth=False, hand_mask=False)["rgb"]
     T_base_tcp, opening = fit_gripper_to_hand(sim.hand_keypoints())
     with pseudo_robot(sim, T_base_tcp, opening, q_start) as posed:
         robot = sim.render(depth=False, hand_mask=False)["rgb"]
-    return PairFrame(human, robot, roi_box(sim, T_base_tcp, opening), posed)
+        real_like = render_real_like(sim, real_like_rng) if real_like_rng is not None else None
+    return PairFrame(human, robot, roi_box(sim, T_base_tcp, opening), posed, real_like)
 
 
 def render_stage2_pair(sim: TabletopSim, rng: np.random.Generator) -> PairFrame:
@@ -126,6 +138,4 @@ def render_stage2_pair(sim: TabletopSim, rng: np.random.Generator) -> PairFrame:
     if sim.embodiment is not Embodiment.ROBOT:
         raise ValueError("stage-2 pairs are rendered from a robot-embodiment scene")
     rendered = sim.render(depth=False, hand_mask=False)["rgb"]
-    with sim.appearance.styled(RenderStyle.REAL_LIKE):
-        real_like = real_camera_response(sim.render(depth=False, hand_mask=False)["rgb"], rng)
-    return PairFrame(rendered, real_like, roi_box(sim, sim.tcp_pose(), sim.gripper_width()))
+    return PairFrame(rendered, render_real_like(sim, rng), roi_box(sim, sim.tcp_pose(), sim.gripper_width()))
