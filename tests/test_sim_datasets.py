@@ -101,11 +101,12 @@ def test_resume_skips_finished_shards(tmp_path, lerobot_home):
     assert LeRobotDataset("local/r", root=tmp_path / "r").num_episodes == 2
 
 
-@pytest.mark.parametrize("stage", [1, 2])
-def test_pair_datasets_are_contract_valid(tmp_path, lerobot_home, stage):
+@pytest.mark.parametrize("stage, triplets", [(1, False), (2, False), (1, True)])
+def test_pair_datasets_are_contract_valid(tmp_path, lerobot_home, stage, triplets):
     root = tmp_path / f"pairs{stage}"
     cfg = cli_pairs.SimPairsConfig(
         stage=stage,
+        real_like_robot=triplets,
         task="close_lid",
         num_frames=3,
         frames_per_sequence=3,
@@ -125,3 +126,11 @@ def test_pair_datasets_are_contract_valid(tmp_path, lerobot_home, stage):
     assert not np.allclose(item[first].numpy(), item[second].numpy())
     x_min, y_min, x_max, y_max = item[contract.ROI_BOX_KEY].tolist()
     assert 0 <= x_min < x_max <= 63 and 0 <= y_min < y_max <= 47
+    if triplets:  # the real-like robot image of the pseudo-robot state
+        assert item[contract.PAIR_ROBOT_KEY].shape == (3, 48, 64)
+        assert not np.allclose(item[contract.PAIR_ROBOT_KEY].numpy(), item[second].numpy())
+
+
+def test_triplets_are_a_stage_one_option():
+    with pytest.raises(ValueError, match="--real_like_robot=true is for --stage=1"):
+        cli_pairs.SimPairsConfig(stage=2, real_like_robot=True)
