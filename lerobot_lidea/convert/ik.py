@@ -14,8 +14,8 @@ import numpy as np
 import pytorch_kinematics as pk
 import torch
 
-from lerobot_lidea.dataset.contract import HOME_JOINTS_DEG, JOINT_NAMES
-from lerobot_lidea.robot.kinematics import TCP_LINK, default_urdf_path
+from lerobot_lidea.dataset.contract import HOME_JOINTS_DEG
+from lerobot_lidea.robot.kinematics import TcpForwardKinematics
 
 HOME_JOINTS_RAD = np.deg2rad(HOME_JOINTS_DEG)
 
@@ -45,13 +45,10 @@ class ArmIK:
         rotation_tolerance_rad: float = 1e-2,
         seed: int = 0,
     ):
-        path = Path(urdf_path) if urdf_path is not None else default_urdf_path()
-        self.chain = pk.build_serial_chain_from_urdf(path.read_text(), TCP_LINK).to(dtype=torch.float64)
-        names = self.chain.get_joint_parameter_names()
-        if names != JOINT_NAMES:
-            raise ValueError(f"{path}: the chain to {TCP_LINK!r} has joints {names}, expected {JOINT_NAMES}")
-        lower, upper = self.chain.get_joint_limits()
-        self.joint_limits = torch.tensor(np.stack([lower, upper], axis=1), dtype=torch.float64)
+        self.kinematics = TcpForwardKinematics(Path(urdf_path) if urdf_path is not None else None)
+        self.chain = self.kinematics.chain
+        limits = np.stack([self.kinematics.joint_lower, self.kinematics.joint_upper], axis=1)
+        self.joint_limits = torch.tensor(limits, dtype=torch.float64)
         self.num_random_restarts = num_random_restarts
         self.max_iterations = max_iterations
         self.position_tolerance_m = position_tolerance_m
@@ -60,11 +57,7 @@ class ArmIK:
 
     def forward(self, joints: np.ndarray) -> np.ndarray:
         """(7,) -> (4, 4) T_base_tcp."""
-        return (
-            self.chain.forward_kinematics(torch.as_tensor(np.asarray(joints, dtype=np.float64)))
-            .get_matrix()[0]
-            .numpy()
-        )
+        return self.kinematics.tcp_pose(joints)
 
     def solve(self, T_base_tcp: np.ndarray, seed_joints: np.ndarray = HOME_JOINTS_RAD) -> IKResult:
         """One pose (4, 4) -> the solution closest to ``seed_joints``."""

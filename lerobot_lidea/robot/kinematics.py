@@ -26,7 +26,7 @@ def _tcp_chain(urdf_path: Path) -> pk.SerialChain:
 
 
 class TcpForwardKinematics:
-    """``q (7,) -> T_base_tcp (4, 4)`` and the URDF joint limits of ``joint1..joint7``."""
+    """``q (7,) -> T_base_tcp (4, 4)``, the serial chain to ``tcp`` and the limits of ``joint1..joint7``."""
 
     def __init__(self, urdf_path: Path | None = None) -> None:
         path = urdf_path or default_urdf_path()
@@ -34,14 +34,14 @@ class TcpForwardKinematics:
         names = chain.get_joint_parameter_names()
         if names != JOINT_NAMES:
             raise ValueError(f"{path}: the chain to {TCP_LINK!r} has joints {names}, expected {JOINT_NAMES}")
-        self._chain = chain
+        self.chain = chain
         lower, upper = chain.get_joint_limits()
         self.joint_lower = np.asarray(lower, dtype=np.float64)
         self.joint_upper = np.asarray(upper, dtype=np.float64)
 
     def tcp_pose(self, joint_positions: np.ndarray) -> np.ndarray:
         q = torch.as_tensor(np.asarray(joint_positions, dtype=np.float64))
-        return self._chain.forward_kinematics(q).get_matrix()[0].numpy()
+        return self.chain.forward_kinematics(q).get_matrix()[0].numpy()
 
     def tcp_position(self, joint_positions: np.ndarray) -> np.ndarray:
         return self.tcp_pose(joint_positions)[:3, 3]
