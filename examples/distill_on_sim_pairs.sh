@@ -6,7 +6,8 @@
 #   held-out states (stage-1 triplets).
 # Each stage trains on 64 sequences and is reported (`lidea-align-report`) on 8 held-out sequences (other
 # seeds): "before" = the stage's teacher on both domains, "after" = the distilled student. Rerunning skips the
-# steps whose output is complete and resumes an interrupted distillation.
+# steps whose output is complete and resumes an interrupted distillation. Run from the repository root with the
+# environment active (`make test` or `make demo` creates it):  . .venv/bin/activate
 set -euo pipefail
 OUT=${OUT:-outputs/distill_sim}
 export MUJOCO_GL=osmesa HF_HUB_OFFLINE=1
