@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Transitive distillation on simulator pairs, CPU, about 14 minutes on 2 cores (docs/distillation.md):
+# Transitive distillation on simulator pairs, CPU, about 12 minutes on 2 cores (docs/distillation.md):
 #   stage 1: teacher E_H = a tiny random DINOv3, student E_P, on (human, pseudo-robot) pairs;
 #   stage 2: teacher E_P (the stage-1 student), student E_R, on (pseudo-robot, robot) pairs;
 #   transitive check: E_H on human frames against E_H / E_P / E_R on the real-like robot frames of the same
