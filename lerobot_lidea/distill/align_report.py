@@ -36,7 +36,7 @@ from transformers import DINOv3ViTModel  # noqa: E402
 
 from lerobot_lidea.dataset import contract  # noqa: E402
 from lerobot_lidea.distill.config import PairsConfig  # noqa: E402
-from lerobot_lidea.distill.crops import full_image, resized_image  # noqa: E402
+from lerobot_lidea.distill.crops import imagenet_normalised, resized_image  # noqa: E402
 from lerobot_lidea.distill.encoders import EncoderTokens, encode, load_encoder  # noqa: E402
 from lerobot_lidea.distill.pairs_dataset import check_pair_keys, open_pairs_dataset, pair_image_keys  # noqa: E402
 
@@ -101,14 +101,10 @@ def load_sequences(cfg: AlignReportConfig) -> tuple[list[dict[str, torch.Tensor]
 
 
 @torch.no_grad()
-def _encode_all(
-    model: DINOv3ViTModel, images: torch.Tensor, size_hw: tuple[int, int], batch_size: int
-) -> EncoderTokens:
+def _encode_all(model: DINOv3ViTModel, inputs: torch.Tensor, batch_size: int) -> EncoderTokens:
+    """Tokens of ``(T, 3, H, W)`` encoder inputs (resized and normalised), ``batch_size`` at a time."""
     device = next(model.parameters()).device
-    outputs = [
-        encode(model, torch.stack([full_image(image, size_hw) for image in chunk]).to(device))
-        for chunk in images.split(batch_size)
-    ]
+    outputs = [encode(model, chunk.to(device)) for chunk in inputs.split(batch_size)]
     return EncoderTokens(
         cls=torch.cat([out.cls for out in outputs]).float().cpu(),
         patches=torch.cat([out.patches for out in outputs]).float().cpu(),
@@ -170,9 +166,12 @@ def run_report(cfg: AlignReportConfig) -> dict:
     changed_before, changed_after, changed_share = [], [], []
     encoded = []
     for sequence in sequences:
-        teacher_own = _encode_all(teacher, sequence[teacher_key], size_hw, cfg.batch_size)
-        teacher_other = _encode_all(teacher, sequence[student_key], size_hw, cfg.batch_size)
-        student_other = _encode_all(student, sequence[student_key], size_hw, cfg.batch_size)
+        own_images = resized_image(sequence[teacher_key], size_hw)
+        other_images = resized_image(sequence[student_key], size_hw)
+        other_inputs = imagenet_normalised(other_images)
+        teacher_own = _encode_all(teacher, imagenet_normalised(own_images), cfg.batch_size)
+        teacher_other = _encode_all(teacher, other_inputs, cfg.batch_size)
+        student_other = _encode_all(student, other_inputs, cfg.batch_size)
         encoded.append((teacher_own, teacher_other, student_other))
         curves["in_sequence"].append(F.cosine_similarity(student_other.cls[:1], student_other.cls))
         curves["cross_domain_unaligned"].append(F.cosine_similarity(teacher_own.cls[:1], teacher_other.cls))
@@ -185,12 +184,7 @@ def run_report(cfg: AlignReportConfig) -> dict:
         patches_after.append(
             F.cosine_similarity(teacher_own.patches, student_other.patches, dim=-1).flatten()
         )
-        changed = changed_patches(
-            resized_image(sequence[teacher_key], size_hw),
-            resized_image(sequence[student_key], size_hw),
-            patch,
-            cfg.changed_patch_threshold,
-        ).flatten()
+        changed = changed_patches(own_images, other_images, patch, cfg.changed_patch_threshold).flatten()
         changed_share.append(changed.float())
         changed_before.append(patches_before[-1][changed])
         changed_after.append(patches_after[-1][changed])

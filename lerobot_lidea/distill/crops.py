@@ -65,9 +65,14 @@ def resized_image(image: torch.Tensor, size_hw: tuple[int, int]) -> torch.Tensor
     return TF.resize(image, list(size_hw), InterpolationMode.BICUBIC, antialias=True).clamp(0.0, 1.0)
 
 
+def imagenet_normalised(image: torch.Tensor) -> torch.Tensor:
+    """Float [0, 1] image(s) ``(..., 3, H, W)`` normalised with the ImageNet mean and std (DINOv3's input)."""
+    return TF.normalize(image, IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD)
+
+
 def full_image(image: torch.Tensor, size_hw: tuple[int, int]) -> torch.Tensor:
     """The whole float [0, 1] image resized to ``size_hw`` and ImageNet-normalised (what a teacher sees)."""
-    return TF.normalize(resized_image(image, size_hw), IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD)
+    return imagenet_normalised(resized_image(image, size_hw))
 
 
 def normalised_xyxy(box: CropBox, image_hw: tuple[int, int]) -> torch.Tensor:
