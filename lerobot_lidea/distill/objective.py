@@ -81,23 +81,28 @@ class DistillObjective:
         loss_cfg = self.cfg.loss
         batch = teacher.cls.shape[0]
         n_global = self.cfg.crops.n_global
-        if teacher_heads is None:
-            dino, ibot = self._feature_terms(student, teacher)
+        # Raw-feature distances of the global crops: the head-free loss terms, and the monitor in both modes.
+        feature_mode = teacher_heads is None
+        with torch.set_grad_enabled(feature_mode and torch.is_grad_enabled()):
+            global_cls_distance = cosine_distance(
+                student["global_cls"], teacher.cls.repeat(n_global, 1)
+            ).mean()
+            # Every patch of the pixel-paired global crops: masked ones are predicted, visible ones matched.
+            patch_distance = cosine_distance(student["global_patches"], teacher.patch_targets).mean()
+        if feature_mode:
+            dino, ibot = self._feature_terms(student, teacher, global_cls_distance), patch_distance
         else:
             dino, ibot = self._prototype_terms(student, teacher, masks, teacher_heads, teacher_temp)
         global_cls = student["global_cls"].unflatten(0, (n_global, batch))
         koleo = sum(koleo_loss(crop_cls) for crop_cls in global_cls) if loss_cfg.koleo_weight else dino * 0
         total = loss_cfg.dino_weight * dino + loss_cfg.ibot_weight * ibot + loss_cfg.koleo_weight * koleo
-        with torch.no_grad():
-            cls_cosine = 1.0 - cosine_distance(student["global_cls"], teacher.cls.repeat(n_global, 1)).mean()
-            patch_cosine = 1.0 - cosine_distance(student["global_patches"], teacher.patch_targets).mean()
         return {
             "loss": total,
             "dino": dino.detach(),
             "ibot": ibot.detach(),
             "koleo": koleo.detach(),
-            "cls_cosine": cls_cosine,
-            "patch_cosine": patch_cosine,
+            "cls_cosine": 1.0 - global_cls_distance.detach(),
+            "patch_cosine": 1.0 - patch_distance.detach(),
         }
 
     def _combine_dino(self, global_term: torch.Tensor, local_term: torch.Tensor | None) -> torch.Tensor:
@@ -135,13 +140,11 @@ class DistillObjective:
         return self._combine_dino(global_term, local_term), ibot
 
     def _feature_terms(
-        self, student: dict[str, torch.Tensor], teacher: TeacherView
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        n_global, n_local = self.cfg.crops.n_global, self.cfg.crops.n_local
-        global_term = cosine_distance(student["global_cls"], teacher.cls.repeat(n_global, 1)).mean()
+        self, student: dict[str, torch.Tensor], teacher: TeacherView, global_cls_distance: torch.Tensor
+    ) -> torch.Tensor:
+        """The head-free DINO term: CLS cosine distances of the global (given) and local crops, combined."""
+        n_local = self.cfg.crops.n_local
         local_term = (
             cosine_distance(student["local_cls"], teacher.cls.repeat(n_local, 1)).mean() if n_local else None
         )
-        # Every patch of the pixel-paired global crops: masked ones are predicted, visible ones matched.
-        patch_term = cosine_distance(student["global_patches"], teacher.patch_targets).mean()
-        return self._combine_dino(global_term, local_term), patch_term
+        return self._combine_dino(global_cls_distance, local_term)

@@ -82,9 +82,8 @@ def check_process_count(num_processes: int, environ: dict[str, str] | None = Non
     world_size = int((os.environ if environ is None else environ).get("WORLD_SIZE", "1"))
     if world_size != num_processes:
         raise RuntimeError(
-            f"WORLD_SIZE={world_size} processes were launched but accelerate runs {num_processes}; "
-            "launch with "
-            "`accelerate launch --multi_gpu --num_processes=N ...` on GPUs, or on CPU with "
+            f"WORLD_SIZE={world_size} processes were launched but accelerate runs {num_processes}; launch "
+            "with `accelerate launch --multi_gpu --num_processes=N ...` on GPUs, or on CPU with "
             "`ACCELERATE_USE_CPU=1 torchrun --nproc_per_node=N ...`"
         )
 
