@@ -13,7 +13,9 @@ WIDTH, HEIGHT = 80, 60
 
 @pytest.fixture(scope="module")
 def env():
-    env = LideaTabletopEnv(task="stack", observation_width=WIDTH, observation_height=HEIGHT)
+    env = LideaTabletopEnv(
+        task="stack", observation_width=WIDTH, observation_height=HEIGHT, depth_noise=False
+    )
     yield env
     env.close()
 

@@ -11,10 +11,12 @@ placement.
 
 Normalisation: every LeRobot ``normalization_mapping`` entry is IDENTITY. Images are normalised by the DINOv3
 encoder step (ImageNet statistics), depth/masks/calibration/joints/embodiment must reach the point-cloud step
-unchanged, and actions are normalised *inside the policy* after the point-cloud augmentation with RISE-2's
-fixed ranges (xyz min-max to [-1, 1] over ``action_xyz_min``/``action_xyz_max``,
-width ``w / gripper_width_max * 2 - 1``, rot6d unchanged). Dataset min/max statistics would not cover
-augmented (rotated/translated) targets, and DDIM's ``clip_sample`` needs targets inside [-1, 1]. The
+unchanged, and actions are normalised *inside the policy* after the point-cloud augmentation: xyz min-max to
+[-1, 1] over ``action_xyz_min``/``action_xyz_max``, width ``w / gripper_width_max * 2 - 1``, rot6d unchanged.
+The xyz range is fixed (RISE-2) when both are given; left at None it is fitted to the training data when the
+policy is built: the dataset's action min/max widened by ``action_range_margin_m`` plus the augmentation's
+translation (``fit_action_range``), and written back into the config so a saved policy keeps it. A range much
+wider than the data wastes the diffusion head's precision (see docs/policy.md). The
 normaliser steps stay in the pipelines so that LeRobot's processor overrides (``normalizer_processor``,
 ``unnormalizer_processor``) keep working.
 """
@@ -81,9 +83,11 @@ class LideaConfig(PreTrainedConfig):
         }
     )
 
-    # RISE-2 action normalisation (base frame, metres). Must exceed the workspace by the augmentation margin.
-    action_xyz_min: tuple[float, float, float] = (-0.3, -1.0, -0.35)
-    action_xyz_max: tuple[float, float, float] = (1.5, 1.0, 1.2)
+    # Action normalisation (base frame, metres): a fixed range, or None = fitted to the dataset's action
+    # min/max widened by `action_range_margin_m` + `augment_translation_m` (see `fit_action_range`).
+    action_xyz_min: tuple[float, float, float] | None = None
+    action_xyz_max: tuple[float, float, float] | None = None
+    action_range_margin_m: float = 0.05
     gripper_width_max: float = 0.1
 
     # Hybrid point cloud (the lidea_filter_and_fill pre-processor step; base frame, metres).
@@ -133,6 +137,9 @@ class LideaConfig(PreTrainedConfig):
     beta_schedule: str = "squaredcos_cap_v2"
     clip_sample: bool = True
     prediction_type: str = "epsilon"
+    # Also condition the head on the TCP state (normalised like the actions). RISE-2 does not; the state is
+    # embodiment-agnostic here (the robot's TCP, or a human frame's fitted virtual gripper).
+    state_condition: bool = False
 
     # Training augmentation (RISE-2): rigid transform about the cloud centroid, colour jitter of DINO input.
     augment_translation_m: float = 0.2
@@ -168,11 +175,22 @@ class LideaConfig(PreTrainedConfig):
                 f"`chunk_size`={self.chunk_size} must be divisible by 2**(len(down_dims)-1) for the U-Net "
                 f"(down_dims={self.down_dims})."
             )
-        if any(lo >= hi for lo, hi in zip(self.action_xyz_min, self.action_xyz_max, strict=True)):
+        if (self.action_xyz_min is None) != (self.action_xyz_max is None):
             raise ValueError(
-                f"`action_xyz_min` {self.action_xyz_min} must be below `action_xyz_max` "
+                "`action_xyz_min` and `action_xyz_max` must both be set (a fixed range) or both be None "
+                f"(fitted to the dataset), got {self.action_xyz_min} and {self.action_xyz_max}."
+            )
+        if self.action_xyz_min is not None and (
+            len(self.action_xyz_min) != 3
+            or len(self.action_xyz_max) != 3
+            or any(lo >= hi for lo, hi in zip(self.action_xyz_min, self.action_xyz_max, strict=True))
+        ):
+            raise ValueError(
+                f"`action_xyz_min` {self.action_xyz_min} must be 3 values below `action_xyz_max` "
                 f"{self.action_xyz_max}."
             )
+        if not self.action_range_margin_m >= 0:
+            raise ValueError(f"`action_range_margin_m` must be >= 0 m, got {self.action_range_margin_m}.")
         if any(s % self.patch_size for s in self.image_size):
             raise ValueError(
                 f"`image_size` {self.image_size} must be a multiple of the patch size {self.patch_size}."
@@ -187,6 +205,25 @@ class LideaConfig(PreTrainedConfig):
             raise ValueError(
                 f"`prediction_type` must be 'epsilon' or 'sample', got {self.prediction_type!r}."
             )
+
+    def fit_action_range(self, dataset_stats: dict[str, dict] | None) -> None:
+        """Set ``action_xyz_min/max`` from the dataset's action min/max if they are None (no-op otherwise).
+
+        The range is widened on every axis by ``action_range_margin_m + augment_translation_m``; rotations
+        of the augmentation move targets further, which DDIM's ``clip_sample`` tolerates for those samples.
+        """
+        if self.action_xyz_min is not None:
+            return
+        stats = (dataset_stats or {}).get(ACTION, {})
+        if "min" not in stats or "max" not in stats:
+            raise ValueError(
+                "`action_xyz_min`/`action_xyz_max` are None (fit to the data) but no dataset action min/max "
+                "statistics were given: train from a dataset, or set both to a fixed range."
+            )
+        margin = self.action_range_margin_m + self.augment_translation_m
+        low = [float(v) - margin for v in list(stats["min"])[:3]]
+        high = [float(v) + margin for v in list(stats["max"])[:3]]
+        self.action_xyz_min, self.action_xyz_max = tuple(low), tuple(high)
 
     @property
     def uses_random_backbone(self) -> bool:

@@ -108,7 +108,8 @@ class LideaModel(nn.Module):
         self.transformer = ReadoutTransformer(
             config.hidden_dim, config.num_heads, config.num_layers, config.dim_feedforward, config.dropout
         )
-        self.head = DiffusionActionHead(config, cond_dim=config.hidden_dim)
+        state_dim = contract.STATE_DIM if config.state_condition else 0
+        self.head = DiffusionActionHead(config, cond_dim=config.hidden_dim + state_dim)
         self.action_normalizer = ActionNormalizer(
             config.action_xyz_min, config.action_xyz_max, config.gripper_width_max
         )
@@ -152,23 +153,34 @@ class LideaModel(nn.Module):
             centroids, self.config.augment_translation_m, self.config.augment_rotation_deg
         )
 
+    def condition(self, readout: Tensor, state: Tensor) -> Tensor:
+        """The diffusion head's global condition: the readout, plus the normalised TCP state (the robot's, or
+        a human frame's fitted virtual gripper) with ``state_condition``."""
+        if not self.config.state_condition:
+            return readout
+        return torch.cat([readout, self.action_normalizer.normalize(state)], dim=-1)
+
     def compute_loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """Per-sample diffusion loss (B,) on the normalised, augmented chunk."""
         cloud, mask, centres, centres_valid = self.observation_geometry(batch)
         actions = batch[ACTION].float()
+        state = batch[contract.STATE_KEY].float()
         if self.training and (self.config.augment_translation_m > 0 or self.config.augment_rotation_deg > 0):
             transforms = self.augmentation(cloud, mask)
             cloud = transform_points(transforms, cloud)
             centres = transform_points(transforms, centres)
             actions = transform_tcp_vectors(transforms, actions)
+            state = transform_tcp_vectors(transforms, state[:, None])[:, 0]
         readout, stats = self.encode(batch, cloud, mask, centres, centres_valid)
-        return self.head.loss(self.action_normalizer.normalize(actions), readout), stats
+        cond = self.condition(readout, state)
+        return self.head.loss(self.action_normalizer.normalize(actions), cond), stats
 
     @torch.no_grad()
     def generate_actions(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
         """(B, chunk, 10) absolute base-frame TCP poses."""
         readout, _ = self.encode(batch, *self.observation_geometry(batch))
-        return self.action_normalizer.unnormalize(self.head.sample(readout, noise=noise))
+        cond = self.condition(readout, batch[contract.STATE_KEY].float())
+        return self.action_normalizer.unnormalize(self.head.sample(cond, noise=noise))
 
 
 class LideaPolicy(PreTrainedPolicy):
@@ -182,6 +194,7 @@ class LideaPolicy(PreTrainedPolicy):
     ):
         super().__init__(config)
         config.validate_features()
+        config.fit_action_range(dataset_stats)
         if config.vision_feature_dim is None:
             config.vision_feature_dim = backbone_feature_dim(
                 config.robot_encoder or config.vision_backbone, config.random_vision_config

@@ -74,7 +74,7 @@ class LideaTabletopEnv(gym.Env):
         embodiment: ``robot`` (default; for evaluation) or ``human`` (for recording human demos).
         obs_type: ``pixels_agent_pos`` (images, depth and vectors) or ``state`` (vectors only, no rendering).
         observation_width / observation_height: camera resolution (intrinsics scale with it).
-        depth_noise: D415-like depth noise and holes.
+        depth_noise: D415-like depth noise and holes (default on, as ``lidea-sim-demos`` records).
         ood: out-of-distribution scenes (novel target colour + a distractor of the training colour).
         episode_length: maximum steps per episode (truncation); default: the task's.
         fps: control rate (Hz).
@@ -89,7 +89,7 @@ class LideaTabletopEnv(gym.Env):
         obs_type: str = "pixels_agent_pos",
         observation_width: int = 640,
         observation_height: int = 480,
-        depth_noise: bool = False,
+        depth_noise: bool = True,
         ood: bool = False,
         episode_length: int | None = None,
         fps: int = 10,

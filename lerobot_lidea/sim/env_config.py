@@ -42,7 +42,7 @@ class LideaTabletopEnvConfig(EnvConfig):
     obs_type: str = "pixels_agent_pos"
     observation_width: int = 640
     observation_height: int = 480
-    depth_noise: bool = False
+    depth_noise: bool = True  # as lidea-sim-demos records: evaluation sees what training saw
     ood: bool = False
     render_mode: str = "rgb_array"
     features: dict[str, PolicyFeature] = field(default_factory=dict)

@@ -1,0 +1,120 @@
+"""How fast a policy configuration learns: replay error on training frames after N updates (docs/policy.md).
+
+    python benchmarks/bench_policy_learning.py --root=<demo dataset> --repo_id=local/stack20 --steps=300 \\
+        -- --policy.prediction_type=sample --policy.state_condition=true
+
+Every frame goes through the policy's pre-processor once (hybrid cloud + dense features, kept in memory), then
+the model alone trains on random batches (AdamW, the preset's learning rate, no schedule), so configurations
+can be compared at a fraction of ``lerobot-train``'s cost. Reported: the mean distance between the first
+action of the sampled chunk and the recorded action on fixed training frames, and the per-axis x0 error of
+the head at several diffusion steps (a head that ignores its input has the same xyz error at every step).
+Anything after ``--`` is a ``lerobot-train`` flag applied on top of ``--config_path``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import draccus
+import torch
+from lerobot.configs.train import TrainPipelineConfig
+from lerobot.datasets.factory import make_dataset
+from lerobot.policies.factory import make_policy, make_pre_post_processors
+from lerobot.utils.constants import ACTION
+
+import lerobot_policy_lidea  # noqa: F401
+from lerobot_lidea.dataset import contract
+from lerobot_lidea.policy.dense_features_step import dense_features_key
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--root", required=True)
+    parser.add_argument("--repo_id", required=True)
+    parser.add_argument("--config_path", default=str(REPO / "configs" / "lidea_sim.yaml"))
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--batch_size", type=int, default=16)
+    parser.add_argument("--replay_frames", type=int, default=24)
+    args, overrides = parser.parse_known_args()
+    overrides = [o for o in overrides if o != "--"]
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    cfg = draccus.parse(
+        TrainPipelineConfig,
+        args.config_path,
+        args=[
+            f"--dataset.repo_id={args.repo_id}",
+            f"--dataset.root={args.root}",
+            "--policy.device=cpu",
+            "--policy.color_jitter_p=0",
+            *overrides,
+        ],
+    )
+    dataset = make_dataset(cfg)
+    policy = make_policy(cfg.policy, ds_meta=dataset.meta)
+    preprocessor, _ = make_pre_post_processors(cfg.policy, dataset_stats=dataset.meta.stats)
+    keys = [
+        contract.POINTCLOUD_KEY,
+        contract.POINTCLOUD_MASK_KEY,
+        dense_features_key(cfg.policy.camera),
+        cfg.policy.depth_key,
+        contract.intrinsics_key(cfg.policy.camera),
+        contract.extrinsics_key(cfg.policy.camera),
+        contract.EMBODIMENT_KEY,
+        contract.STATE_KEY,
+    ]
+    start = time.perf_counter()
+    store: dict[str, list] = {key: [] for key in [*keys, ACTION]}
+    for batch in torch.utils.data.DataLoader(dataset, batch_size=32, num_workers=1):
+        actions = batch.pop(ACTION)
+        with torch.no_grad():
+            observation = preprocessor(batch)
+        for key in keys:
+            store[key].append(observation[key])
+        store[ACTION].append(actions)
+    frames = {key: torch.cat(values) for key, values in store.items()}
+    num_frames = len(frames[ACTION])
+    print(f"pre-processed {num_frames} frames in {time.perf_counter() - start:.0f} s")
+
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.policy.optimizer_lr)
+    start = time.perf_counter()
+    for step in range(1, args.steps + 1):
+        rows = torch.randint(0, num_frames, (args.batch_size,))
+        loss, _ = policy.forward({key: value[rows] for key, value in frames.items()})
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        if step % 50 == 0:
+            print(f"step {step}: loss {loss.item():.4f} ({(time.perf_counter() - start) / step:.2f} s/step)")
+
+    generator = torch.Generator().manual_seed(1)
+    rows = torch.randint(0, num_frames, (args.replay_frames,), generator=generator)
+    batch = {key: frames[key][rows] for key in keys}
+    recorded = frames[ACTION][rows]
+    policy.eval()
+    with torch.no_grad():
+        chunk = policy.model.generate_actions(batch, noise=torch.randn(recorded.shape, generator=generator))
+        error = (chunk[:, 0, :3] - recorded[:, 0, :3]).norm(dim=-1).mean()
+        print(f"replay: first action {error:.3f} m from the recorded one (mean over {len(rows)} frames)")
+        readout, _ = policy.model.encode(batch, *policy.model.observation_geometry(batch))
+        condition = policy.model.condition(readout, batch[contract.STATE_KEY].float())
+        head = policy.model.head
+        clean = policy.model.action_normalizer.normalize(recorded)
+        for t in (5, 30, 60, 90, 99):
+            timesteps = torch.full((len(rows),), t)
+            noisy = head.scheduler.add_noise(clean, torch.randn(clean.shape, generator=generator), timesteps)
+            predicted = head.unet(noisy, timesteps, global_cond=condition)
+            if head.scheduler.config.prediction_type == "epsilon":
+                alpha = head.scheduler.alphas_cumprod[t]
+                predicted = (noisy - (1 - alpha).sqrt() * predicted) / alpha.sqrt()
+            per_axis = ((predicted - clean) ** 2).mean(dim=(0, 1))
+            xyz = per_axis[:3].numpy().round(4)
+            print(f"t={t}: normalised x0 squared error xyz {xyz}, width {per_axis[9]:.4f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,91 @@
+"""Learning curve of a ``lerobot-train`` run in ``lidea_tabletop``: loss and evaluated success per step.
+
+    python benchmarks/sim_learning_curve.py --train_log=<out>/train.log \\
+        --evals 1000=<eval_1000>/eval_info.json 2000=<eval_2000>/eval_info.json \\
+        --num_stages=2 --title="stack, 50 robot demos" --output=docs/images/sim_learning_curve_stack.png
+
+Each ``STEP=PATH`` is a ``lerobot-eval`` result of the checkpoint saved at STEP. Prints a Markdown table with
+Wilson 95 % intervals and writes the PNG.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from lerobot_lidea.cli.report import parse_train_log, stage_success_rates  # noqa: E402
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score 95 % interval of a binomial proportion (fractions in [0, 1])."""
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def parse_eval_arg(text: str) -> tuple[int, Path]:
+    step, sep, path = text.partition("=")
+    if not sep or not step.isdigit():
+        raise argparse.ArgumentTypeError(f"--evals entries must be STEP=PATH, got {text!r}")
+    return int(step), Path(path)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--train_log", type=Path, required=True)
+    parser.add_argument("--evals", type=parse_eval_arg, nargs="+", required=True)
+    parser.add_argument("--num_stages", type=int, default=2)
+    parser.add_argument("--title", default="")
+    parser.add_argument("--output", type=Path, required=True)
+    args = parser.parse_args()
+
+    losses = parse_train_log(args.train_log)
+    rows = []
+    for step, path in sorted(args.evals):
+        rates = stage_success_rates(path, args.num_stages)
+        n = rates["episodes"]
+        lo, hi = wilson_interval(round(rates["success"] * n / 100), n)
+        rows.append((step, n, rates["success"], 100 * lo, 100 * hi, rates["stages"]))
+
+    print(
+        "| step | episodes | success % | 95 % CI | "
+        + " | ".join(f"stage {k + 1} %" for k in range(args.num_stages))
+        + " |"
+    )
+    print("|---:|---:|---:|---|" + "---:|" * args.num_stages)
+    for step, n, success, lo, hi, stages in rows:
+        print(
+            f"| {step} | {n} | {success:.0f} | {lo:.0f}–{hi:.0f} | "
+            + " | ".join(f"{s:.0f}" for s in stages)
+            + " |"
+        )
+
+    figure, (loss_axis, success_axis) = plt.subplots(1, 2, figsize=(10, 4))
+    loss_axis.plot([s for s, _ in losses], [v for _, v in losses])
+    loss_axis.set(xlabel="step", ylabel="training loss", yscale="log", title="loss")
+    steps = [r[0] for r in rows]
+    success = [r[2] for r in rows]
+    errors = [[r[2] - r[3] for r in rows], [r[4] - r[2] for r in rows]]
+    success_axis.errorbar(steps, success, yerr=errors, marker="o", capsize=4, label="success (Wilson 95 %)")
+    for k in range(args.num_stages - 1):
+        success_axis.plot(steps, [r[5][k] for r in rows], marker="s", linestyle="--", label=f"stage {k + 1}")
+    success_axis.set(xlabel="step", ylabel="%", ylim=(0, 100), title="lerobot-eval success")
+    success_axis.legend()
+    figure.suptitle(args.title)
+    figure.tight_layout()
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(args.output, dpi=120)
+    print(f"wrote {args.output}")
+
+
+if __name__ == "__main__":
+    main()

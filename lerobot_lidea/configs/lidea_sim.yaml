@@ -1,0 +1,51 @@
+# LIDEA policy, simulation preset: learns lidea_tabletop tasks from ~50 demos (128x96 renders) on a 2-core CPU.
+#   lerobot-train --config_path=configs/lidea_sim.yaml --dataset.repo_id=local/stack50 --dataset.root=<dataset>
+#   lerobot-eval --policy.path=<out>/checkpoints/last/pretrained_model --env.type=lidea_tabletop \
+#     --env.task=stack --env.observation_width=128 --env.observation_height=96
+# The tiny preset's network with the choices measured in docs/policy.md ("What makes it learn"): x0
+# ("sample") prediction, the action range fitted to the data, the TCP state in the head's condition, 2 cm
+# voxels and a light augmentation. Any other flag overrides a value here.
+steps: 2000
+batch_size: 16
+num_workers: 1
+seed: 1000
+log_freq: 100
+save_freq: 1000
+wandb:
+  enable: false
+policy:
+  type: lidea
+  push_to_hub: false
+  chunk_size: 20
+  n_action_steps: 10
+  vision_backbone: random-init
+  random_vision_config:
+    hidden_size: 48
+    num_hidden_layers: 2
+    num_attention_heads: 2
+    intermediate_size: 96
+    num_register_tokens: 4
+    patch_size: 16
+  image_size: [96, 160]
+  image_feature_dim: 32
+  voxel_size: 0.02
+  max_points: 3000
+  cloud_stem_channels: 16
+  cloud_encoder_planes: [16, 16, 32, 32]
+  cloud_feature_dim: 32
+  aligner_mlp_channels: [64, 64]
+  scene_encoder_planes: [64, 64, 64, 64]
+  hidden_dim: 64
+  max_num_tokens: 64
+  num_heads: 4
+  num_layers: 1
+  dim_feedforward: 128
+  down_dims: [32, 64]
+  diffusion_step_embed_dim: 32
+  prediction_type: sample
+  state_condition: true
+  action_range_margin_m: 0.02
+  augment_translation_m: 0.03
+  augment_rotation_deg: 5.0
+  optimizer_lr: 1.0e-3
+  scheduler_warmup_steps: 200
