@@ -10,7 +10,9 @@ PACKAGE = files("lerobot_lidea")
 
 
 def test_presets_and_templates_are_package_data():
-    for name in ("lidea_tiny.yaml", "lidea_paper.yaml", "distill_tiny.yaml", "distill_stage1_vitb16.yaml"):
+    presets = ("lidea_tiny.yaml", "lidea_sim.yaml", "lidea_paper.yaml")
+    presets += ("distill_tiny.yaml", "distill_stage1_vitb16.yaml")
+    for name in presets:
         assert (PACKAGE / "configs" / name).is_file(), name
     for template in (CARD_TEMPLATE, DEFAULT_CARD_TEMPLATE):
         assert template.is_file() and str(template).startswith(str(PACKAGE)), template

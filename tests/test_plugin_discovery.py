@@ -28,6 +28,9 @@ def test_discovery_registers_policy_env_and_robot_types_in_a_fresh_interpreter()
         "print(PreTrainedConfig.get_choice_class('lidea').__name__)\n"
         "print(EnvConfig.get_choice_class('lidea_tabletop').__name__)\n"
         "print(RobotConfig.get_choice_class('flexiv_rizon4').__name__)\n"
+        # start-up cost: discovery must not load what only some commands need (benchmarks/bench_import.py)
+        "heavy = ('trimesh', 'pytorch_kinematics', 'mujoco', 'open3d', 'yourdfpy')\n"
+        "assert not [m for m in heavy if m in sys.modules], [m for m in heavy if m in sys.modules]\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]

@@ -1,32 +1,56 @@
-"""Filter-and-fill geometry: depth -> cloud, embodiment filters (robot FK, human mask), virtual gripper."""
+"""Filter-and-fill geometry: depth -> cloud, embodiment filters (robot FK, human mask), virtual gripper.
 
-from lerobot_lidea.geometry.fill import FilterAndFillParams as FilterAndFillParams
-from lerobot_lidea.geometry.fill import HybridCloud as HybridCloud
-from lerobot_lidea.geometry.fill import fill_gripper as fill_gripper
-from lerobot_lidea.geometry.fill import filter_and_fill as filter_and_fill
-from lerobot_lidea.geometry.fill import subsample_camera as subsample_camera
-from lerobot_lidea.geometry.gripper_template import GripperTemplate as GripperTemplate
-from lerobot_lidea.geometry.hand_fit import fit_gripper_to_hand as fit_gripper_to_hand
-from lerobot_lidea.geometry.hand_fit import fit_gripper_to_hand_sequence as fit_gripper_to_hand_sequence
-from lerobot_lidea.geometry.human_mask import dilate_mask as dilate_mask
-from lerobot_lidea.geometry.human_mask import filter_human_points as filter_human_points
-from lerobot_lidea.geometry.human_mask import hand_mask_from_array as hand_mask_from_array
-from lerobot_lidea.geometry.human_mask import hand_mask_from_coco_rle as hand_mask_from_coco_rle
-from lerobot_lidea.geometry.human_mask import hand_mask_from_instance_map as hand_mask_from_instance_map
-from lerobot_lidea.geometry.human_mask import human_point_mask as human_point_mask
-from lerobot_lidea.geometry.human_mask import load_hand_mask as load_hand_mask
-from lerobot_lidea.geometry.robot_description import CollisionShape as CollisionShape
-from lerobot_lidea.geometry.robot_description import RobotDescription as RobotDescription
-from lerobot_lidea.geometry.robot_filter import RobotFilter as RobotFilter
-from lerobot_lidea.geometry.rotations import matrix_to_quat_wxyz as matrix_to_quat_wxyz
-from lerobot_lidea.geometry.rotations import matrix_to_rot6d as matrix_to_rot6d
-from lerobot_lidea.geometry.rotations import pose_to_tcp_vector as pose_to_tcp_vector
-from lerobot_lidea.geometry.rotations import quat_wxyz_to_matrix as quat_wxyz_to_matrix
-from lerobot_lidea.geometry.rotations import rot6d_to_matrix as rot6d_to_matrix
-from lerobot_lidea.geometry.rotations import tcp_vector_to_pose as tcp_vector_to_pose
-from lerobot_lidea.geometry.unproject import crop_to_workspace as crop_to_workspace
-from lerobot_lidea.geometry.unproject import depth_to_points as depth_to_points
-from lerobot_lidea.geometry.unproject import workspace_mask as workspace_mask
-from lerobot_lidea.geometry.validation import check_intrinsics as check_intrinsics
-from lerobot_lidea.geometry.validation import check_rigid_transform as check_rigid_transform
-from lerobot_lidea.geometry.voxel import voxel_downsample as voxel_downsample
+The names below are imported on first use (PEP 562), so ``import lerobot_lidea`` (which LeRobot's plugin
+discovery runs for every ``lerobot-*`` command) does not load trimesh, MuJoCo or pytorch-kinematics.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "FilterAndFillParams": "lerobot_lidea.geometry.fill",
+    "HybridCloud": "lerobot_lidea.geometry.fill",
+    "fill_gripper": "lerobot_lidea.geometry.fill",
+    "filter_and_fill": "lerobot_lidea.geometry.fill",
+    "subsample_camera": "lerobot_lidea.geometry.fill",
+    "GripperTemplate": "lerobot_lidea.geometry.gripper_template",
+    "fit_gripper_to_hand": "lerobot_lidea.geometry.hand_fit",
+    "fit_gripper_to_hand_sequence": "lerobot_lidea.geometry.hand_fit",
+    "dilate_mask": "lerobot_lidea.geometry.human_mask",
+    "filter_human_points": "lerobot_lidea.geometry.human_mask",
+    "hand_mask_from_array": "lerobot_lidea.geometry.human_mask",
+    "hand_mask_from_coco_rle": "lerobot_lidea.geometry.human_mask",
+    "hand_mask_from_instance_map": "lerobot_lidea.geometry.human_mask",
+    "human_point_mask": "lerobot_lidea.geometry.human_mask",
+    "load_hand_mask": "lerobot_lidea.geometry.human_mask",
+    "CollisionShape": "lerobot_lidea.geometry.robot_description",
+    "RobotDescription": "lerobot_lidea.geometry.robot_description",
+    "RobotFilter": "lerobot_lidea.geometry.robot_filter",
+    "matrix_to_quat_wxyz": "lerobot_lidea.geometry.rotations",
+    "matrix_to_rot6d": "lerobot_lidea.geometry.rotations",
+    "pose_to_tcp_vector": "lerobot_lidea.geometry.rotations",
+    "quat_wxyz_to_matrix": "lerobot_lidea.geometry.rotations",
+    "rot6d_to_matrix": "lerobot_lidea.geometry.rotations",
+    "tcp_vector_to_pose": "lerobot_lidea.geometry.rotations",
+    "crop_to_workspace": "lerobot_lidea.geometry.unproject",
+    "depth_to_points": "lerobot_lidea.geometry.unproject",
+    "workspace_mask": "lerobot_lidea.geometry.unproject",
+    "check_intrinsics": "lerobot_lidea.geometry.validation",
+    "check_rigid_transform": "lerobot_lidea.geometry.validation",
+    "voxel_downsample": "lerobot_lidea.geometry.voxel",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -23,8 +23,10 @@ from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.contract import Embodiment
 from lerobot_lidea.geometry.fill import FilterAndFillParams, HybridCloud, filter_and_fill
 from lerobot_lidea.geometry.gripper_template import GripperTemplate
-from lerobot_lidea.geometry.robot_filter import RobotFilter
 from lerobot_lidea.geometry.rotations import tcp_vector_to_pose
+
+if TYPE_CHECKING:
+    from lerobot_lidea.geometry.robot_filter import RobotFilter
 
 BUILTIN_PREFIX = "builtin:"
 DEPTH_SCALE_TO_M = {DEPTH_MILLIMETER_UNIT: 1e-3, DEPTH_METER_UNIT: 1.0}
@@ -43,6 +45,8 @@ def resolve_robot_description(spec: str) -> Path:
 
 
 def load_robot_filter(spec: str, margin: float) -> RobotFilter:
+    from lerobot_lidea.geometry.robot_filter import RobotFilter  # trimesh, MuJoCo, pytorch-kinematics
+
     path = resolve_robot_description(spec)
     if path.suffix.lower() == ".xml":
         return RobotFilter.from_mjcf(path, margin=margin)

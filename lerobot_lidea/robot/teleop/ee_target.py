@@ -19,7 +19,6 @@ from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, HOME_JOINTS_DEG
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
 from lerobot_lidea.robot.config_flexiv_rizon4 import WorkspaceConfig
 from lerobot_lidea.robot.features import TCP_ACTION_NAMES
-from lerobot_lidea.robot.kinematics import TcpForwardKinematics
 from lerobot_lidea.robot.safety import WorkspaceBox
 
 
@@ -37,6 +36,8 @@ class EndEffectorTeleopConfig(TeleoperatorConfig):
 
 
 def home_tcp_pose(home_joints_deg: tuple[float, ...]) -> np.ndarray:
+    from lerobot_lidea.robot.kinematics import TcpForwardKinematics  # pytorch-kinematics: only when used
+
     return TcpForwardKinematics().tcp_pose(np.deg2rad(home_joints_deg))
 
 
