@@ -20,7 +20,7 @@ from lerobot.utils.constants import ACTION
 
 import lerobot_policy_lidea  # noqa: F401  (registers the plugin)
 from lerobot_lidea.dataset import contract
-from lerobot_lidea.policy.configuration_lidea import LideaConfig
+from lerobot_lidea.policy.configuration_lidea import RISE2_ACTION_XYZ_MAX, RISE2_ACTION_XYZ_MIN, LideaConfig
 from lerobot_lidea.policy.modeling_lidea import LideaPolicy
 
 REPO_ID = "local/lidea_replay"
@@ -36,8 +36,8 @@ DETERMINISTIC = [
 OLD_DEFAULTS = [
     "--policy.prediction_type=epsilon",
     "--policy.state_condition=false",
-    "--policy.action_xyz_min=[-0.3,-1.0,-0.35]",
-    "--policy.action_xyz_max=[1.5,1.0,1.2]",
+    f"--policy.action_xyz_min={list(RISE2_ACTION_XYZ_MIN)}",
+    f"--policy.action_xyz_max={list(RISE2_ACTION_XYZ_MAX)}",
 ]
 TRAIN_STEPS = 200
 FRAMES_PER_EPISODE = 4
@@ -114,8 +114,10 @@ def test_fitted_action_range_spans_the_data_and_is_saved(tmp_path):
     assert LideaConfig.from_pretrained(tmp_path).action_xyz_max == pytest.approx((0.74, 0.21, 0.25))
 
 
-def test_action_range_needs_both_bounds_or_statistics():
+def test_action_range_needs_both_bounds_and_falls_back_without_statistics():
     with pytest.raises(ValueError, match="both be set"):
         LideaConfig(device="cpu", action_xyz_min=(0.0, 0.0, 0.0))
-    with pytest.raises(ValueError, match="no dataset action min/max"):
-        LideaConfig(device="cpu").fit_action_range(None)
+    without_data = LideaConfig(device="cpu")
+    without_data.fit_action_range(None)  # e.g. make_policy(env_cfg=...): RISE-2's range, with a warning
+    assert without_data.action_xyz_min == RISE2_ACTION_XYZ_MIN
+    assert without_data.action_xyz_max == RISE2_ACTION_XYZ_MAX

@@ -15,7 +15,7 @@ policy:
   type: lidea
   push_to_hub: false
   chunk_size: 20
-  # RISE-2's fixed action range (base frame, m): covers the 0.2 m / 30 deg augmentation of the workspace.
+  # RISE-2's fixed action range (base frame, m; RISE2_ACTION_XYZ_MIN/MAX): the workspace + 0.2 m / 30 deg.
   action_xyz_min: [-0.3, -1.0, -0.35]
   action_xyz_max: [1.5, 1.0, 1.2]
   n_action_steps: 20

@@ -23,6 +23,7 @@ normaliser steps stay in the pipelines so that LeRobot's processor overrides (``
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 from lerobot.configs import NormalizationMode, PreTrainedConfig
@@ -33,6 +34,9 @@ from lerobot.utils.constants import ACTION
 from lerobot_lidea.dataset import contract
 
 RANDOM_INIT_BACKBONE = "random-init"
+# RISE-2's fixed action range (base frame, m): the workspace plus its 0.2 m / 30 deg augmentation.
+RISE2_ACTION_XYZ_MIN = (-0.3, -1.0, -0.35)
+RISE2_ACTION_XYZ_MAX = (1.5, 1.0, 1.2)
 DINOV3_PATCH_SIZE = 16
 ENSEMBLE_MODES = ("new", "old", "avg", "act", "hato")
 
@@ -216,10 +220,14 @@ class LideaConfig(PreTrainedConfig):
             return
         stats = (dataset_stats or {}).get(ACTION, {})
         if "min" not in stats or "max" not in stats:
-            raise ValueError(
-                "`action_xyz_min`/`action_xyz_max` are None (fit to the data) but no dataset action min/max "
-                "statistics were given: train from a dataset, or set both to a fixed range."
+            logging.warning(
+                "lidea: no dataset action min/max to fit the action range to (a policy built without a "
+                "dataset); using RISE-2's fixed range %s..%s m. Set --policy.action_xyz_min/max to choose.",
+                RISE2_ACTION_XYZ_MIN,
+                RISE2_ACTION_XYZ_MAX,
             )
+            self.action_xyz_min, self.action_xyz_max = RISE2_ACTION_XYZ_MIN, RISE2_ACTION_XYZ_MAX
+            return
         margin = self.action_range_margin_m + self.augment_translation_m
         low = [float(v) - margin for v in list(stats["min"])[:3]]
         high = [float(v) + margin for v in list(stats["max"])[:3]]
