@@ -4,8 +4,9 @@
         --evals 1000=<eval_1000>/eval_info.json 2000=<eval_2000>/eval_info.json \\
         --num_stages=2 --title="stack, 50 robot demos" --output=docs/images/sim_learning_curve_stack.png
 
-Each ``STEP=PATH`` is a ``lerobot-eval`` result of the checkpoint saved at STEP. Prints a Markdown table with
-Wilson 95 % intervals and writes the PNG.
+Each ``STEP=PATH[,PATH...]`` names the ``lerobot-eval`` results of the checkpoint saved at STEP (several
+results, e.g. of parallel runs on disjoint seed ranges, are pooled). Prints a Markdown table with Wilson 95 %
+intervals and writes the PNG.
 """
 
 from __future__ import annotations
@@ -32,11 +33,23 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def parse_eval_arg(text: str) -> tuple[int, Path]:
-    step, sep, path = text.partition("=")
-    if not sep or not step.isdigit():
-        raise argparse.ArgumentTypeError(f"--evals entries must be STEP=PATH, got {text!r}")
-    return int(step), Path(path)
+def parse_eval_arg(text: str) -> tuple[int, list[Path]]:
+    step, sep, paths = text.partition("=")
+    if not sep or not step.isdigit() or not paths:
+        raise argparse.ArgumentTypeError(f"--evals entries must be STEP=PATH[,PATH...], got {text!r}")
+    return int(step), [Path(path) for path in paths.split(",")]
+
+
+def pooled_rates(paths: list[Path], num_stages: int) -> dict:
+    """Episodes, success % and per-stage % over several ``eval_info.json`` files."""
+    results = [stage_success_rates(path, num_stages) for path in paths]
+    episodes = sum(r["episodes"] for r in results)
+
+    def pooled(values: list[float]) -> float:
+        return sum(v * r["episodes"] for v, r in zip(values, results, strict=True)) / episodes
+
+    stages = [pooled([r["stages"][k] for r in results]) for k in range(num_stages)]
+    return {"episodes": episodes, "success": pooled([r["success"] for r in results]), "stages": stages}
 
 
 def main() -> None:
@@ -50,8 +63,8 @@ def main() -> None:
 
     losses = parse_train_log(args.train_log)
     rows = []
-    for step, path in sorted(args.evals):
-        rates = stage_success_rates(path, args.num_stages)
+    for step, paths in sorted(args.evals):
+        rates = pooled_rates(paths, args.num_stages)
         n = rates["episodes"]
         lo, hi = wilson_interval(round(rates["success"] * n / 100), n)
         rows.append((step, n, rates["success"], 100 * lo, 100 * hi, rates["stages"]))
