@@ -45,3 +45,11 @@ def test_report_writes_pictures_and_tables(tmp_path):
 def test_missing_eval_info_names_the_file(tmp_path):
     with pytest.raises(FileNotFoundError, match="eval_info.json"):
         stage_success_rates(tmp_path / "nope" / "eval_info.json", num_stages=2)
+
+
+def test_train_log_parsing_counts_through_lerobots_rounded_thousands(tmp_path):
+    # LeRobot prints steps 1100..1499 as "1K" and 1500..2000 as "2K"
+    printed = ["800", "900", "1K", "1K", "1K", "1K", "1K", "2K", "2K", "2K", "2K", "2K", "2K"]
+    log = tmp_path / "train.log"
+    log.write_text("".join(f"step:{s} smpl:1 ep:1 epch:1 loss:0.1 grdn:1\n" for s in printed))
+    assert [step for step, _ in parse_train_log(log)] == list(range(800, 2001, 100))

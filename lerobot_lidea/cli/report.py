@@ -29,11 +29,19 @@ def parse_train_log(path: Path) -> list[tuple[int, float]]:
     """(step, loss) pairs from a ``lerobot-train`` log (its ``step:… loss:…`` lines)."""
     if not path.is_file():
         raise FileNotFoundError(f"training log not found: {path}")
-    points = []
+    points: list[tuple[int, float]] = []
+    interval = None  # the logging interval, read from consecutive exact (unsuffixed) steps
     for line in path.read_text(errors="replace").splitlines():
         match = _TRAIN_LINE.search(line)
         if match:
-            step = round(float(match["step"]) * _SUFFIX[match["suffix"]])
+            unit = _SUFFIX[match["suffix"]]
+            step = round(float(match["step"]) * unit)
+            if points and unit == 1 and step > points[-1][0]:
+                interval = min(interval or step, step - points[-1][0])
+            if points and unit > 1 and interval:
+                # LeRobot rounds 1100..1499 to "1K" and 1500 to "2K": keep counting where that is consistent
+                expected = points[-1][0] + interval
+                step = expected if abs(step - expected) <= unit / 2 else step
             points.append((step, float(match["loss"])))
     return points
 
