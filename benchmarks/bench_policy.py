@@ -91,8 +91,7 @@ def run_single(preset: str, measurement: str, device: str, batch_size: int, repe
     config = draccus.parse(TrainPipelineConfig, str(PRESETS[preset]), args=overrides).policy
     if preset == "paper":  # same shapes and cost as the released ViT-B/16, without downloading it
         config.vision_backbone, config.random_vision_config = "random-init", dict(VIT_B16)
-    if config.action_xyz_min is None:  # no dataset here to fit the action range to: the simulator's workspace
-        config.action_xyz_min, config.action_xyz_max = (0.15, -0.55, -0.01), (0.9, 0.55, 0.7)
+    config.fit_action_range(None)  # no dataset here: the policy's own fallback (RISE-2's range), as before
     height, width = hw
     features = contract.demo_features(height, width)
     for key, spec in features.items():
