@@ -12,7 +12,6 @@ intervals and writes the PNG.
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 import matplotlib
@@ -20,17 +19,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from lerobot_lidea.benchmark.results import wilson_interval  # noqa: E402
 from lerobot_lidea.cli.report import parse_train_log, stage_success_rates  # noqa: E402
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score 95 % interval of a binomial proportion (fractions in [0, 1])."""
-    if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def parse_eval_arg(text: str) -> tuple[int, list[Path]]:

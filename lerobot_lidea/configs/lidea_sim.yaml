@@ -3,11 +3,14 @@
 #   lerobot-eval --policy.path=<out>/checkpoints/last/pretrained_model --env.type=lidea_tabletop \
 #     --env.task=stack --env.observation_width=128 --env.observation_height=96
 # The tiny preset's network with the choices measured in docs/policy.md ("What makes it learn"): x0
-# ("sample") prediction, the action range fitted to the data, the TCP state in the head's condition, 2 cm
-# voxels and a light augmentation. Any other flag overrides a value here.
-steps: 2000
+# ("sample") prediction, the action range fitted to the data, the TCP state in the head's condition, 1 cm
+# voxels above the table top and a light augmentation. Any other flag overrides a value here.
+steps: 6000
 batch_size: 16
 num_workers: 1
+# Image datasets (no video decoding) are fork-safe; forked workers also inherit the plugin's backport of
+# LeRobot 0.7's column-pruned action-chunk query (lerobot_lidea/dataset/lerobot_backports.py).
+dataloader_multiprocessing_context: fork
 seed: 1000
 log_freq: 100
 save_freq: 1000
@@ -28,7 +31,13 @@ policy:
     patch_size: 16
   image_size: [96, 160]
   image_feature_dim: 32
-  voxel_size: 0.02
+  # The table top (z = 0 in the base frame) is cropped: 93 % of a frame's points were table, and the
+  # sparse convolutions' cost grows with the voxel count (docs/policy.md).
+  workspace_min: [0.0, -0.7, 0.008]
+  voxel_size: 0.01
+  # Coloured points: with a random-init ViT the dense features carry no colour, and xyz alone left the
+  # policy unable to tell the blue block from the yellow one (docs/policy.md).
+  cloud_point_features: xyzrgb
   max_points: 3000
   cloud_stem_channels: 16
   cloud_encoder_planes: [16, 16, 32, 32]

@@ -39,6 +39,7 @@ RISE2_ACTION_XYZ_MIN = (-0.3, -1.0, -0.35)
 RISE2_ACTION_XYZ_MAX = (1.5, 1.0, 1.2)
 DINOV3_PATCH_SIZE = 16
 ENSEMBLE_MODES = ("new", "old", "avg", "act", "hato")
+CLOUD_POINT_CHANNELS = {"xyz": 3, "xyzrgb": 6}  # `cloud_point_features` → the cloud encoder's input width
 
 
 def _random_vision_config() -> dict:
@@ -98,6 +99,10 @@ class LideaConfig(PreTrainedConfig):
     depth_unit: str = "mm"
     robot_description: str = "builtin:rizon4_2f85"
     robot_filter_margin: float = 0.01
+    # Filter-and-fill stages, on by default; off = the paper's Table IV ablations (lidea-benchmark).
+    filter_robot: bool = True
+    filter_human: bool = True
+    fill_gripper: bool = True
     workspace_min: tuple[float, float, float] = (0.0, -0.7, -0.05)
     workspace_max: tuple[float, float, float] = (1.2, 0.7, 0.9)
     voxel_size: float = 0.005
@@ -115,11 +120,17 @@ class LideaConfig(PreTrainedConfig):
     dense_feature_cache: str | None = None
 
     # Sparse 3D encoders (MinkowskiEngine semantics, pure PyTorch).
+    # Per-voxel input of the cloud encoder: "xyz" (RISE-2: colour reaches the cloud only through the dense
+    # features) or "xyzrgb" (RISE's coloured points: the voxel's mean colour too).
+    cloud_point_features: str = "xyz"
     cloud_stem_channels: int = 32
     cloud_encoder_planes: tuple[int, ...] = (32, 64, 128, 128)
     cloud_feature_dim: int = 128
     aligner_mlp_channels: tuple[int, ...] = (256, 256)  # after concat [image, cloud] features
     scene_encoder_planes: tuple[int, ...] = (256, 256, 512, 512)
+    # Strides of the scene encoder's stages; the token cell is 4 * prod(strides[1:]) voxels (RISE-2: 32 voxels
+    # = 16 cm at 5 mm).
+    scene_encoder_strides: tuple[int, ...] = (4, 2, 2, 2)
 
     # Readout transformer.
     hidden_dim: int = 512
@@ -204,6 +215,19 @@ class LideaConfig(PreTrainedConfig):
         if self.depth_unit not in ("mm", "m"):
             raise ValueError(
                 f"`depth_unit` must be 'mm' or 'm' (LeRobot's depth_output_unit), got {self.depth_unit!r}."
+            )
+        if self.cloud_point_features not in CLOUD_POINT_CHANNELS:
+            raise ValueError(
+                f"`cloud_point_features` must be one of {sorted(CLOUD_POINT_CHANNELS)}, "
+                f"got {self.cloud_point_features!r}."
+            )
+        if (
+            len(self.scene_encoder_strides) != len(self.scene_encoder_planes)
+            or min(self.scene_encoder_strides) < 1
+        ):
+            raise ValueError(
+                f"`scene_encoder_strides` {self.scene_encoder_strides} must hold one stride >= 1 per "
+                f"stage of `scene_encoder_planes` {self.scene_encoder_planes}."
             )
         if self.prediction_type not in ("epsilon", "sample"):
             raise ValueError(

@@ -30,7 +30,7 @@ from lerobot_lidea.policy.action_ensemble import ChunkEnsembler
 from lerobot_lidea.policy.action_normalization import ActionNormalizer
 from lerobot_lidea.policy.augmentation import random_rigid_transforms, transform_points, transform_tcp_vectors
 from lerobot_lidea.policy.batch_validation import validate_batch
-from lerobot_lidea.policy.configuration_lidea import LideaConfig
+from lerobot_lidea.policy.configuration_lidea import CLOUD_POINT_CHANNELS, LideaConfig
 from lerobot_lidea.policy.dense_encoder import backbone_feature_dim
 from lerobot_lidea.policy.dense_features_step import dense_features_key
 from lerobot_lidea.policy.diffusion_head import DiffusionActionHead
@@ -96,13 +96,19 @@ class LideaModel(nn.Module):
         self.config = config
         self.image_projection = nn.Linear(config.vision_feature_dim, config.image_feature_dim)
         self.cloud_encoder = cloud_encoder(
-            config.cloud_feature_dim, config.cloud_stem_channels, config.cloud_encoder_planes
+            config.cloud_feature_dim,
+            config.cloud_stem_channels,
+            config.cloud_encoder_planes,
+            in_channels=CLOUD_POINT_CHANNELS[config.cloud_point_features],
         )
         self.aligner = SpatialAligner(
             config.image_feature_dim, config.cloud_feature_dim, config.aligner_mlp_channels
         )
         self.scene_encoder = scene_encoder(
-            self.aligner.out_channels, config.hidden_dim, config.scene_encoder_planes
+            self.aligner.out_channels,
+            config.hidden_dim,
+            config.scene_encoder_planes,
+            config.scene_encoder_strides,
         )
         self.position_encoding = SparsePositionalEncoding(config.hidden_dim)
         self.transformer = ReadoutTransformer(
@@ -132,7 +138,12 @@ class LideaModel(nn.Module):
         cfg = self.config
         batch_size = len(cloud)
         rows, columns = mask.nonzero(as_tuple=True)
-        voxels = sparse_quantize(cloud[rows, columns], rows, cfg.voxel_size, batch_size)
+        points = cloud[rows, columns]
+        features = None
+        if cfg.cloud_point_features == "xyzrgb":
+            colors = batch[contract.POINTCLOUD_KEY][rows, columns, 3:6].float()
+            features = torch.cat([points, colors], dim=1)
+        voxels = sparse_quantize(points, rows, cfg.voxel_size, batch_size, features)
         cloud_features = self.cloud_encoder(voxels)
         dense = batch[dense_features_key(cfg.camera)].float()
         patch_features = self.image_projection(dense.flatten(2).transpose(1, 2))

@@ -35,6 +35,9 @@ def make_filter_and_fill_step(config: LideaConfig) -> FilterAndFillProcessorStep
         voxel_size=config.voxel_size,
         max_points=config.max_points,
         gripper_point_spacing=config.voxel_size,  # one template point per voxel of the policy's lattice
+        filter_robot=config.filter_robot,
+        filter_human=config.filter_human,
+        fill_gripper=config.fill_gripper,
     )
 
 

@@ -85,18 +85,30 @@ class SparseResNetEncoder(nn.Module):
 
 
 def cloud_encoder(
-    out_channels: int = 128, stem_channels: int = 32, planes: Sequence[int] = (32, 64, 128, 128)
+    out_channels: int = 128,
+    stem_channels: int = 32,
+    planes: Sequence[int] = (32, 64, 128, 128),
+    in_channels: int = 3,
 ) -> SparseResNetEncoder:
-    """RISE-2 ``ResNet14Mini``: xyz (3) → ``out_channels`` at tensor stride 4."""
+    """RISE-2 ``ResNet14Mini``: xyz (3; or xyz + rgb, 6) → ``out_channels`` at tensor stride 4."""
     return SparseResNetEncoder(
-        3, out_channels, planes, strides=(1, 1, 1, 2), dilations=(1, 2, 4, 8), stem_channels=stem_channels
+        in_channels,
+        out_channels,
+        planes,
+        strides=(1, 1, 1, 2),
+        dilations=(1, 2, 4, 8),
+        stem_channels=stem_channels,
     )
 
 
 def scene_encoder(
-    in_channels: int = 256, out_channels: int = 512, planes: Sequence[int] = (256, 256, 512, 512)
+    in_channels: int = 256,
+    out_channels: int = 512,
+    planes: Sequence[int] = (256, 256, 512, 512),
+    strides: Sequence[int] = (4, 2, 2, 2),
 ) -> SparseResNetEncoder:
-    """RISE-2 ``ResNet14Max`` (no stem): stride-1 tensor on the 4-voxel lattice → tensor stride 32."""
+    """RISE-2 ``ResNet14Max`` (no stem): stride-1 tensor on the 4-voxel lattice → tensor stride
+    ``prod(strides)`` (RISE-2: 32). The first stage's dilation matches the lattice (4)."""
     return SparseResNetEncoder(
-        in_channels, out_channels, planes, strides=(4, 2, 2, 2), dilations=(4, 1, 1, 1)
+        in_channels, out_channels, planes, strides=strides, dilations=(4, *[1] * (len(strides) - 1))
     )

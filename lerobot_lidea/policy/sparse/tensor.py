@@ -102,21 +102,30 @@ def _unique_rows(coords: Tensor) -> tuple[Tensor, Tensor]:
     return coords[first], inverse
 
 
-def sparse_quantize(points: Tensor, batch_index: Tensor, voxel_size: float, batch_size: int) -> SparseVoxels:
+def sparse_quantize(
+    points: Tensor,
+    batch_index: Tensor,
+    voxel_size: float,
+    batch_size: int,
+    features: Tensor | None = None,
+) -> SparseVoxels:
     """Voxelise packed points (N, 3) metres with their sample index (N,) into a stride-1 ``SparseVoxels``.
 
-    Voxel = ``floor(p / voxel_size)``; the feature of a voxel is the mean xyz (metres) of its points (RISE-2
-    uses xyz in metres as the input feature).
+    Voxel = ``floor(p / voxel_size)``; the feature of a voxel is the mean of its points' ``features`` (N, C),
+    by default their xyz in metres (RISE-2's input feature).
     """
     if points.dim() != 2 or points.shape[1] != 3:
         raise ValueError(f"points must have shape (N, 3), got {tuple(points.shape)}")
     if batch_index.shape != points.shape[:1]:
         raise ValueError(f"batch_index must have shape ({len(points)},), got {tuple(batch_index.shape)}")
+    features = points if features is None else features
+    if features.dim() != 2 or features.shape[0] != len(points):
+        raise ValueError(f"features must have shape ({len(points)}, C), got {tuple(features.shape)}")
     cells = torch.floor(points / voxel_size).long()
     coords = torch.cat([batch_index.long()[:, None], cells], dim=1)
     check_coordinate_range(coords)
     voxel_coords, voxel_of_point = _unique_rows(coords)
-    counts = torch.zeros(len(voxel_coords), dtype=points.dtype, device=points.device)
-    counts.index_add_(0, voxel_of_point, torch.ones_like(points[:, 0]))
-    sums = points.new_zeros(len(voxel_coords), 3).index_add_(0, voxel_of_point, points)
+    counts = torch.zeros(len(voxel_coords), dtype=features.dtype, device=points.device)
+    counts.index_add_(0, voxel_of_point, torch.ones_like(features[:, 0]))
+    sums = features.new_zeros(len(voxel_coords), features.shape[1]).index_add_(0, voxel_of_point, features)
     return SparseVoxels(voxel_coords, sums / counts[:, None], stride=1, batch_size=batch_size)
