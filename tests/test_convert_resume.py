@@ -16,6 +16,7 @@ from fixtures_datasets import assert_contract_valid, read_episodes, write_dexycb
 from lerobot.datasets import aggregate
 
 from lerobot_lidea.convert.cli import main
+from lerobot_lidea.utils.workdir import MARKER_FILE
 
 REPO = "local/test"
 OPTIONS = ["--image_height=48", "--image_width=64", f"--repo_id={REPO}", "--episodes_per_chunk=1"]
@@ -99,6 +100,7 @@ def test_kill_anywhere_then_resume(tmp_path, monkeypatch):
     shards = Path(f"{root}.shards")
     assert not root.exists()
     assert sorted(p.name for p in shards.iterdir()) == [
+        MARKER_FILE,  # the work folder is the job's own
         "chunk-00000000",
         "chunk-00000001.tmp",
         "plan.json",

@@ -8,6 +8,7 @@ from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.validate import validate_dataset
 from lerobot_lidea.sim import cli_demos, cli_pairs, recording
 from lerobot_lidea.sim.recording import plan_shards, write_sharded_dataset
+from lerobot_lidea.utils.workdir import claim_work_dir
 
 TINY = dict(image_width=64, image_height=48, keep_failed=True)
 
@@ -68,11 +69,13 @@ def test_sharded_writing_merges_into_the_same_dataset(tmp_path, lerobot_home):
 
 def test_existing_output_or_a_different_job_is_refused(tmp_path, lerobot_home):
     _, root = _demos(tmp_path, "done")
-    with pytest.raises(FileExistsError, match="already exists"):
+    with pytest.raises(SystemExit, match="already exists"):  # the command's one-line error, exit code 2
         _demos(tmp_path, "done")
-    (tmp_path / "other.shards").mkdir()
+    # The work folder of another job, with a finished (committed) shard.
+    claim_work_dir(tmp_path / "other.shards", recording.WORK_DIR_OWNER)
     (tmp_path / "other.shards" / "job.json").write_text("{}")
-    with pytest.raises(FileExistsError, match="different job"):
+    (tmp_path / "other.shards" / "shard-00000.json").write_text("[]")
+    with pytest.raises(SystemExit, match="different job"):
         _demos(tmp_path, "other")
 
 
@@ -93,7 +96,7 @@ def test_resume_skips_finished_shards(tmp_path, lerobot_home):
     )
     shards = plan_shards(cfg.num_episodes, cfg.episodes_per_shard)
     shards_dir = tmp_path / "r.shards"
-    shards_dir.mkdir()
+    claim_work_dir(shards_dir, recording.WORK_DIR_OWNER)
     recording._run_shard((writer, cfg, shards[0], cfg.repo_id, shards_dir))  # an interrupted earlier run
     calls.clear()
     results = write_sharded_dataset(writer, cfg, cfg.repo_id, tmp_path / "r", shards)

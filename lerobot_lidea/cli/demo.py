@@ -39,6 +39,8 @@ from lerobot_lidea.sim.camera import D415Config
 from lerobot_lidea.sim.robot import DEFAULT_URDF
 from lerobot_lidea.sim.scene import SimConfig, TabletopSim
 from lerobot_lidea.sim.tasks import make_task
+from lerobot_lidea.utils.cli import command
+from lerobot_lidea.utils.flags import check_min, check_positive
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -62,6 +64,13 @@ class DemoConfig:
     rerun: bool = False  # also write a rerun recording (needs rerun-sdk, the "viz" extra)
     frames_only: bool = False  # only the filter-and-fill frames, not the whole pipeline
     pipeline: PipelineConfig = field(default_factory=PipelineConfig)
+
+    def __post_init__(self) -> None:
+        make_task(self.task)  # validates the name
+        check_min(self.seed, "--seed", 0)
+        check_min(self.hand_dilation_px, "--hand_dilation_px", 0)
+        check_positive(self.voxel_size, "--voxel_size")
+        check_min(self.robot_margin, "--robot_margin", 0, integer=False)
 
 
 @dataclass
@@ -225,6 +234,7 @@ def run_demo(cfg: DemoConfig) -> dict[str, Path]:
     return outputs
 
 
+@command("lidea-demo")
 @parser.wrap()
 def main(cfg: DemoConfig) -> None:
     logging.basicConfig(level=logging.INFO)

@@ -8,8 +8,7 @@ Each run folder holds ``train.log`` (the ``lerobot-train`` output) and ``eval/ev
 reached so far: stage k of n was reached in an episode iff its ``max_reward >= k / n``.
 """
 
-from __future__ import annotations
-
+# No `from __future__ import annotations`: parser.wrap reads the real annotation type of main.
 import json
 import re
 from dataclasses import dataclass, field
@@ -20,6 +19,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from lerobot.configs import parser  # noqa: E402
+
+from lerobot_lidea.utils.cli import command  # noqa: E402
+from lerobot_lidea.utils.flags import check_min  # noqa: E402
 
 _TRAIN_LINE = re.compile(r"step:(?P<step>[\d.]+)(?P<suffix>[KMB]?)\s.*?\bloss:(?P<loss>[-\d.eE+]+)")
 _SUFFIX = {"": 1, "K": 1_000, "M": 1_000_000, "B": 1_000_000_000}
@@ -131,7 +133,11 @@ class ReportConfig:
     num_stages: int = 2
     title: str = "LIDEA"
 
+    def __post_init__(self) -> None:
+        check_min(self.num_stages, "--num_stages", 1)
 
+
+@command("lidea-report")
 @parser.wrap()
 def main(cfg: ReportConfig) -> None:
     if not cfg.runs:

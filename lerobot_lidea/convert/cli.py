@@ -21,6 +21,10 @@ from lerobot_lidea.convert.errors import BadInputError
 from lerobot_lidea.convert.mano import ManoUnavailableError
 from lerobot_lidea.convert.pipeline import ConversionSummary, run_conversion
 from lerobot_lidea.convert.sources.base import Source
+from lerobot_lidea.utils.cli import command
+
+# Errors of the input or the output folder the user fixes (printed as one error line, exit code 2).
+CONVERT_USER_ERRORS = (BadInputError, ManoUnavailableError, RuntimeError)
 
 
 def convert(config: ConvertConfig, source: Source | None = None) -> ConversionSummary:
@@ -41,24 +45,23 @@ def convert(config: ConvertConfig, source: Source | None = None) -> ConversionSu
 def parse_subcommand(argv: Sequence[str], registry: type[draccus.ChoiceRegistry], prog: str):
     """draccus has no positional subcommands: ``argv[0]`` picks the config class, draccus parses the rest."""
     choices = sorted(registry.get_known_choices())
-    if not argv or argv[0] in ("-h", "--help"):
-        raise SystemExit(
-            f"usage: {prog} {{{','.join(choices)}}} [--option=value ...] (--help after the name)"
-        )
+    usage = f"usage: {prog} {{{','.join(choices)}}} [--option=value ...] (--help after the name)"
+    if argv and argv[0] in ("-h", "--help"):
+        print(usage)
+        raise SystemExit(0)
+    if not argv or argv[0].startswith("-"):
+        raise SystemExit(f"the first argument must name the dataset; {usage}")
     name, *rest = argv
     if name not in choices:
-        raise SystemExit(f"{prog}: unknown dataset {name!r}; choose one of {', '.join(choices)}")
+        raise SystemExit(f"unknown dataset {name!r}; choose one of {', '.join(choices)}")
     return draccus.parse(config_class=registry.get_choice_class(name), args=rest, prog=f"{prog} {name}")
 
 
+@command("lidea-convert", CONVERT_USER_ERRORS)
 def main(argv: Sequence[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     config = parse_subcommand(sys.argv[1:] if argv is None else argv, ConvertConfig, "lidea-convert")
-    try:
-        summary = convert(config)
-    except (BadInputError, ManoUnavailableError, ValueError, FileExistsError, RuntimeError) as error:
-        raise SystemExit(f"lidea-convert: error: {error}") from None
-    print(summary.format())
+    print(convert(config).format())
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from lerobot_lidea.convert.pipeline import ConversionJob, ConversionSummary, run
 from lerobot_lidea.convert.stage1 import Stage1Job
 from lerobot_lidea.convert.stage2 import RenderedRobotPairSource
 from lerobot_lidea.convert.synthesis_config import SynthesizeConfig
+from lerobot_lidea.utils.cli import command
 
 
 def make_job(config: SynthesizeConfig) -> ConversionJob:
@@ -42,14 +43,11 @@ def synthesize(config: SynthesizeConfig) -> ConversionSummary:
     )
 
 
+@command("lidea-synthesize-pseudo", (BadInputError, RuntimeError))
 def main(argv: Sequence[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     config = draccus.parse(config_class=SynthesizeConfig, args=argv, prog="lidea-synthesize-pseudo")
-    try:
-        summary = synthesize(config)
-    except (BadInputError, ValueError, FileExistsError, RuntimeError) as error:
-        raise SystemExit(f"lidea-synthesize-pseudo: error: {error}") from None
-    print(summary.format())
+    print(synthesize(config).format())
 
 
 if __name__ == "__main__":

@@ -19,11 +19,12 @@ from collections.abc import Sequence
 
 import draccus
 
-from lerobot_lidea.convert.cli import convert, parse_subcommand
+from lerobot_lidea.convert.cli import CONVERT_USER_ERRORS, convert, parse_subcommand
 from lerobot_lidea.convert.cli_synthesize import synthesize
 from lerobot_lidea.convert.config import ConvertConfig
 from lerobot_lidea.convert.pipeline import ConversionSummary
 from lerobot_lidea.convert.synthesis_config import SynthesizeConfig
+from lerobot_lidea.utils.cli import command
 
 SYNTHESIZE = "synthesize"
 
@@ -88,6 +89,7 @@ def make_executors(command: Sequence[str], args: argparse.Namespace):
     return shards, merge
 
 
+@command("lerobot_lidea.convert.cluster", CONVERT_USER_ERRORS)
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter

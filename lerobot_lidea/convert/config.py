@@ -14,9 +14,27 @@ import draccus
 from lerobot.utils.constants import HF_LEROBOT_HOME
 
 from lerobot_lidea.dataset.contract import DEFAULT_FPS
+from lerobot_lidea.utils.flags import check_minimums, check_positive
 
 if TYPE_CHECKING:
     from lerobot_lidea.convert.sources.base import Source
+
+# Smallest value of each integer option (checked when the options are parsed).
+MIN_IMAGE_SIZE = 32
+OPTION_MINIMUMS = {
+    "fps": 1,
+    "image_height": MIN_IMAGE_SIZE,
+    "image_width": MIN_IMAGE_SIZE,
+    "min_frames": 0,
+    "max_episodes": 1,
+    "num_workers": 1,
+    "num_shards": 1,
+    "shard_index": 0,
+    "episodes_per_chunk": 1,
+    "merge_group_size": 2,
+    "image_writer_threads": 0,
+}
+OPTIONAL_OPTIONS = ("max_episodes", "shard_index")
 
 # Options that change how a conversion runs but not what it writes: excluded from the output fingerprint, so a
 # resumed run may use other values.
@@ -71,21 +89,23 @@ class ConvertConfig(draccus.ChoiceRegistry):
     def output_root(self) -> Path:
         return Path(self.root) if self.root is not None else HF_LEROBOT_HOME / self.repo_id
 
-    def validate(self) -> None:
-        if self.src is None:
-            raise ValueError("--src=<input directory> is required")
-        if self.num_shards < 1 or (
-            self.shard_index is not None and not 0 <= self.shard_index < self.num_shards
-        ):
+    def __post_init__(self) -> None:
+        self.check_options()
+
+    def check_options(self) -> None:
+        """Numeric options, checked as soon as they are parsed (a ValueError naming the flag)."""
+        check_minimums(self, OPTION_MINIMUMS, OPTIONAL_OPTIONS)
+        if hasattr(self, "depth_units_per_metre"):  # the RGB-D converters
+            check_positive(self.depth_units_per_metre, "--depth_units_per_metre")
+        if self.shard_index is not None and not 0 <= self.shard_index < self.num_shards:
             raise ValueError(
                 f"--shard_index must be in [0, --num_shards={self.num_shards}), got {self.shard_index}"
             )
-        if self.num_workers < 1:
-            raise ValueError(f"--num_workers must be >= 1, got {self.num_workers}")
-        if self.episodes_per_chunk < 1 or self.merge_group_size < 2:
-            raise ValueError("--episodes_per_chunk must be >= 1 and --merge_group_size >= 2")
-        if self.image_height < 32 or self.image_width < 32:
-            raise ValueError("--image_height and --image_width must be >= 32 pixels")
+
+    def validate(self) -> None:
+        self.check_options()
+        if self.src is None:
+            raise ValueError("--src=<input directory> is required")
 
     def fingerprint(self) -> str:
         """Hash of every option that affects the output (a resumed run must match it)."""

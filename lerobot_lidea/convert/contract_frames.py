@@ -44,6 +44,43 @@ def with_next_state_actions(
         yield previous[0], previous[1], previous[1]
 
 
+class _EpisodeBreak:
+    """Marker between two continuous parts of an episode (frames were skipped in between)."""
+
+    def __repr__(self) -> str:
+        return "EPISODE_BREAK"
+
+
+EPISODE_BREAK = _EpisodeBreak()
+
+
+def continuous(previous: FrameRecord | PairRecord | None, record: FrameRecord | PairRecord) -> bool:
+    """Whether ``record`` directly follows ``previous`` in the source (always, where frames have no
+    ``frame_number``)."""
+    before, after = getattr(previous, "frame_number", None), getattr(record, "frame_number", None)
+    if before is None or after is None:
+        return True
+    return after == before + 1
+
+
+def with_next_state_actions_split(
+    states: Iterable[tuple[FrameRecord, np.ndarray]],
+) -> Iterator[tuple[FrameRecord, np.ndarray, np.ndarray] | _EpisodeBreak]:
+    """:func:`with_next_state_actions` that never reaches across skipped frames: where ``frame_number`` jumps,
+    the frame before the gap repeats its own state as action and :data:`EPISODE_BREAK` is yielded."""
+    previous = None
+    for record, state in states:
+        if previous is not None:
+            if continuous(previous[0], record):
+                yield previous[0], previous[1], state
+            else:
+                yield previous[0], previous[1], previous[1]
+                yield EPISODE_BREAK
+        previous = (record, state)
+    if previous is not None:
+        yield previous[0], previous[1], previous[1]
+
+
 def depth_to_millimetres(depth_m: np.ndarray | None, height: int, width: int) -> np.ndarray:
     """(H, W, 1) uint16 millimetres, the contract's storage of depth (0 = no measurement)."""
     if depth_m is None:

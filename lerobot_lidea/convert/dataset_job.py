@@ -8,7 +8,14 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_lidea.convert.config import ConvertConfig, HumanDemoConfig, MaskFallback
-from lerobot_lidea.convert.contract_frames import demo_frame, human_state, pair_frame, with_next_state_actions
+from lerobot_lidea.convert.contract_frames import (
+    EPISODE_BREAK,
+    continuous,
+    demo_frame,
+    human_state,
+    pair_frame,
+    with_next_state_actions_split,
+)
 from lerobot_lidea.convert.errors import BadInputError, Scope, SkippedItem
 from lerobot_lidea.convert.pipeline import ConversionJob, EpisodeOutcome, handle_bad_input, skip_episode
 from lerobot_lidea.convert.record import FrameRecord, PairRecord
@@ -22,6 +29,24 @@ def output_features(kind: OutputKind, height: int, width: int, use_videos: bool)
         return contract.demo_features(height, width, use_videos=use_videos)
     stage = 1 if kind == OutputKind.PAIRS_STAGE_1 else 2
     return contract.pair_features(stage, height, width, use_videos=use_videos)
+
+
+class _Parts:
+    """The continuous parts of an episode's ``(frame id, frame)`` items, split at :data:`EPISODE_BREAK`."""
+
+    def __init__(self, items: Iterator):
+        self._items = iter(items)
+        self.exhausted = False
+        self.part_ids: list[str] = []
+
+    def next_part(self) -> Iterator[dict]:
+        self.part_ids = []
+        for item in self._items:
+            if item is EPISODE_BREAK:
+                return
+            self.part_ids.append(item[0])
+            yield item[1]
+        self.exhausted = True
 
 
 class DatasetConversionJob(ConversionJob):
@@ -59,32 +84,58 @@ class DatasetConversionJob(ConversionJob):
             return [self._convert_episode(spec, writer, strict) for spec in specs]
 
     def _convert_episode(self, spec: EpisodeSpec, writer: ChunkWriter, strict: bool) -> EpisodeOutcome:
+        """Write one input episode: as one output episode, or as one per continuous part where frames were
+        skipped in its middle (each part shorter than ``--min_frames`` is left out and named)."""
         skipped: list[SkippedItem] = []
-        kept = 0
-
-        def counted(frames: Iterator[dict]) -> Iterator[dict]:
-            nonlocal kept
-            for frame in frames:
-                kept += 1
-                yield frame
-
+        repaired: list[SkippedItem] = []
+        kept = written_frames = written_parts = parts = 0
         try:
             opened = self.source.open_episode(spec)
+            repaired = [SkippedItem.from_error(e, spec.key) for e in opened.repaired]
             task = self.config.task or opened.task
-            frames = counted(self._frames(spec, opened, skipped, strict))
-            num_frames = writer.write_episode(frames, task, self.config.min_frames)
+            items = _Parts(self._frames(spec, opened, skipped, strict))
+            while not items.exhausted:
+                num_frames = writer.write_episode(items.next_part(), task, self.config.min_frames)
+                part_ids = items.part_ids
+                kept += len(part_ids)
+                parts += bool(part_ids)
+                if num_frames:
+                    written_frames += num_frames
+                    written_parts += 1
+                elif part_ids and not (items.exhausted and parts == 1):  # a short part of a split episode
+                    reason = (
+                        f"continuous part of {len(part_ids)} frame(s) between skipped frames, fewer than "
+                        f"--min_frames={self.config.min_frames}"
+                    )
+                    for frame_id in part_ids:
+                        error = BadInputError(spec.path, "frames", reason, frame=frame_id)
+                        handle_bad_input(error, spec.key, skipped, strict)
         except BadInputError as error:
             if strict:
                 raise
-            return skip_episode(
-                BadInputError(error.path, error.field, error.reason, Scope.EPISODE), spec, [], strict
-            )
-        if num_frames == 0:
+            error = BadInputError(error.path, error.field, error.reason, Scope.EPISODE)
+            if written_parts == 0:
+                return skip_episode(error, spec, [], strict)
+            # Continuous parts already written stay; the rest of the episode is left out and named.
+            rest = SkippedItem(spec.key, "rest of the episode", error.path, error.field, error.reason)
+            skipped.append(rest)
+        if written_frames == 0:
             reason = f"{kept} usable frames, fewer than --min_frames={self.config.min_frames}"
             return skip_episode(
                 BadInputError(spec.path, "frames", reason, Scope.EPISODE), spec, skipped, strict
             )
-        return EpisodeOutcome(spec.key, num_frames, skipped)
+        if parts > 1:
+            repaired.append(
+                SkippedItem(
+                    spec.key,
+                    None,
+                    spec.path,
+                    "frames",
+                    f"split at skipped frames into {written_parts} continuous episode(s), so that timestamps "
+                    "follow the source's frame numbers",
+                )
+            )
+        return EpisodeOutcome(spec.key, written_frames, skipped, repaired, written_parts)
 
     def merge(self, chunk_dirs: Sequence[Path], output_dir: Path, pack_files: bool = True) -> None:
         merge_datasets(self.config.repo_id, chunk_dirs, output_dir, pack_files)
@@ -113,13 +164,23 @@ class DatasetConversionJob(ConversionJob):
 
     def _frames(
         self, spec: EpisodeSpec, opened: OpenEpisode, skipped: list[SkippedItem], strict: bool
-    ) -> Iterator[dict[str, np.ndarray]]:
+    ) -> Iterator[tuple[str, dict[str, np.ndarray]] | object]:
+        """(frame id, contract frame) of every kept frame, and :data:`EPISODE_BREAK` where frames with
+        ``frame_number`` were skipped in between."""
         records = self._checked_records(spec, opened, skipped, strict)
         kind = self.source.output_kind
-        if kind in (OutputKind.PAIRS_STAGE_1, OutputKind.PAIRS_STAGE_2):
-            yield from (pair_frame(record) for record in records)
-        elif kind == OutputKind.ROBOT_DEMO:
-            yield from (demo_frame(record, record.state, record.action) for record in records)
+        if kind in (OutputKind.PAIRS_STAGE_1, OutputKind.PAIRS_STAGE_2, OutputKind.ROBOT_DEMO):
+            previous = None
+            for record in records:
+                if not continuous(previous, record):
+                    yield EPISODE_BREAK
+                previous = record
+                frame = (
+                    demo_frame(record, record.state, record.action)
+                    if kind == OutputKind.ROBOT_DEMO
+                    else pair_frame(record)
+                )
+                yield record.frame_id, frame
         else:
             fallback = (
                 self.config.hand_mask_fallback
@@ -127,8 +188,12 @@ class DatasetConversionJob(ConversionJob):
                 else MaskFallback.NONE
             )
             states = self._human_states(spec, records, skipped, strict)
-            for record, state, action in with_next_state_actions(states):
-                yield demo_frame(record, state, action, fallback)
+            for item in with_next_state_actions_split(states):
+                if item is EPISODE_BREAK:
+                    yield item
+                    continue
+                record, state, action = item
+                yield record.frame_id, demo_frame(record, state, action, fallback)
 
     @staticmethod
     def _human_states(

@@ -15,6 +15,11 @@ directory ``<root>.shards/``:
 
 Rerunning the same command after a kill resumes: finished chunks are kept, ``*.tmp`` leftovers are rewritten
 and the merge runs once every chunk is finished. ``<root>`` only appears, complete, at the end.
+
+The work directory is created with a marker file (:mod:`lerobot_lidea.utils.workdir`): an existing
+``<root>.shards/`` without it (a folder of the user's own) is refused and never adopted or deleted. A finished
+output records the fingerprint of the command that wrote it; a rerun into it with another input or other
+output options is refused instead of printing the old summary.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from tqdm import tqdm
 from lerobot_lidea.convert.errors import BadInputError, Scope, SkippedItem
 from lerobot_lidea.convert.fs import write_json_atomic
 from lerobot_lidea.convert.sources.base import EpisodeSpec
+from lerobot_lidea.utils.workdir import claim_work_dir, remove_work_dir
 
 logger = logging.getLogger(__name__)
 
@@ -43,24 +49,46 @@ PLAN_FILE = "plan.json"
 CHUNK_MANIFEST = "lidea_chunk.json"
 MERGE_DIR = "merged.tmp"
 MAX_LISTED_SKIPS = 50
+WORK_DIR_OWNER = "lidea-convert"
+
+
+class OutputMismatchError(FileExistsError):
+    """``--root`` is a finished output of another command (another input or other output options)."""
 
 
 @dataclass
 class EpisodeOutcome:
+    """What became of one input episode: its frames written (as ``num_episodes`` output episodes: more than
+    one when it was split at gaps), the frames or the episode left out, and what was repaired."""
+
     key: str
     num_frames: int
     skipped: list[SkippedItem] = field(default_factory=list)
+    repaired: list[SkippedItem] = field(default_factory=list)
+    num_episodes: int | None = None  # None: 1 if any frame was written
+
+    def __post_init__(self) -> None:
+        if self.num_episodes is None:
+            self.num_episodes = 1 if self.num_frames > 0 else 0
 
     def to_dict(self) -> dict:
         return {
             "key": self.key,
             "num_frames": self.num_frames,
+            "num_episodes": self.num_episodes,
             "skipped": [s.to_dict() for s in self.skipped],
+            "repaired": [s.to_dict() for s in self.repaired],
         }
 
     @classmethod
     def from_dict(cls, data: dict) -> EpisodeOutcome:
-        return cls(data["key"], data["num_frames"], [SkippedItem(**s) for s in data["skipped"]])
+        return cls(
+            data["key"],
+            data["num_frames"],
+            [SkippedItem(**s) for s in data["skipped"]],
+            [SkippedItem(**s) for s in data.get("repaired", [])],
+            data.get("num_episodes"),
+        )
 
 
 @dataclass
@@ -75,6 +103,7 @@ class ConversionSummary:
     frames_this_run: int = 0
     elapsed_s: float = 0.0
     shard: str | None = None
+    repaired: list[SkippedItem] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {
@@ -83,6 +112,7 @@ class ConversionSummary:
             "episodes": self.episodes,
             "frames": self.frames,
             "skipped": [s.to_dict() for s in self.skipped],
+            "repaired": [s.to_dict() for s in self.repaired],
         }
 
     def format(self) -> str:
@@ -102,6 +132,16 @@ class ConversionSummary:
         lines += [f"    - {item}" for item in self.skipped[:MAX_LISTED_SKIPS]]
         if len(self.skipped) > MAX_LISTED_SKIPS:
             lines.append(f"    ... and {len(self.skipped) - MAX_LISTED_SKIPS} more (see the summary file)")
+        if self.repaired:
+            repaired_episodes = sum(1 for s in self.repaired if s.frame is None)
+            lines.append(
+                f"  repaired: {repaired_episodes} episodes, {len(self.repaired) - repaired_episodes} frames"
+            )
+            lines += [f"    - {item}" for item in self.repaired[:MAX_LISTED_SKIPS]]
+            if len(self.repaired) > MAX_LISTED_SKIPS:
+                lines.append(
+                    f"    ... and {len(self.repaired) - MAX_LISTED_SKIPS} more (see the summary file)"
+                )
         return "\n".join(lines)
 
 
@@ -248,13 +288,39 @@ def _check_plan(work_dir: Path, job: ConversionJob, keys: list[str]) -> None:
 
 
 def _finished_summary(root: Path, job: ConversionJob) -> ConversionSummary | None:
+    """The stored summary of a finished conversion at ``root`` written by this same command (None if
+    ``root`` is no finished conversion); raises :class:`OutputMismatchError` if another command wrote it."""
     summary_path = root / job.summary_file
     if not summary_path.is_file():
         return None
-    data = json.loads(summary_path.read_text())
-    return ConversionSummary(
-        root, True, data["episodes"], data["frames"], [SkippedItem(**s) for s in data["skipped"]]
-    )
+    try:
+        data = json.loads(summary_path.read_text())
+        summary = ConversionSummary(
+            root,
+            True,
+            data["episodes"],
+            data["frames"],
+            [SkippedItem(**s) for s in data["skipped"]],
+            repaired=[SkippedItem(**s) for s in data.get("repaired", [])],
+        )
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise OutputMismatchError(
+            f"{summary_path}: unreadable conversion summary ({error}); {root} is left untouched: choose "
+            "another --root"
+        ) from None
+    stored, wanted = data.get("fingerprint"), job.fingerprint()
+    if stored != wanted:
+        what = (
+            "records no command fingerprint (an older lidea-convert wrote it)"
+            if stored is None
+            else f"was written by another command (fingerprint {stored}, this command's is {wanted}: "
+            "another --src or other output options)"
+        )
+        raise OutputMismatchError(
+            f"--root={root} is a finished conversion that {what}; it is left untouched: choose another "
+            "--root (or delete it to convert again)"
+        )
+    return summary
 
 
 def _merged_groups(
@@ -297,9 +363,9 @@ def run_conversion(
     work_dir = Path(f"{output_root}.shards")
     finished = _finished_summary(output_root, job)
     if finished is not None:
-        logger.info(f"{output_root} is already a finished conversion")
-        if work_dir.exists() and not keep_shards:
-            shutil.rmtree(work_dir)
+        logger.info(f"{output_root} is already a finished conversion of this command")
+        if not keep_shards:
+            remove_work_dir(work_dir, WORK_DIR_OWNER)
         return finished
     if output_root.exists():
         raise FileExistsError(
@@ -307,7 +373,7 @@ def run_conversion(
         )
 
     specs = job.episodes()
-    work_dir.mkdir(parents=True, exist_ok=True)
+    claim_work_dir(work_dir, WORK_DIR_OWNER, "its work folder")
     _check_plan(work_dir, job, [spec.key for spec in specs])
     shard_label = None if shard_index is None else f"{shard_index}/{num_shards}"
     size = job.episodes_per_chunk
@@ -344,11 +410,14 @@ def run_conversion(
 
     episode_outcomes = [o for c in mine for o in outcomes[c]]
     skipped = [item for o in episode_outcomes for item in o.skipped]
-    episodes = sum(1 for o in episode_outcomes if o.num_frames > 0)
+    repaired = [item for o in episode_outcomes for item in o.repaired]
+    episodes = sum(o.num_episodes for o in episode_outcomes)
     frames = sum(o.num_frames for o in episode_outcomes)
     elapsed = time.perf_counter() - start
     if shard_index is not None:
-        return ConversionSummary(work_dir, False, episodes, frames, skipped, new_frames, elapsed, shard_label)
+        return ConversionSummary(
+            work_dir, False, episodes, frames, skipped, new_frames, elapsed, shard_label, repaired
+        )
 
     chunk_dirs = [_chunk_dir(work_dir, c) for c in mine if any(o.num_frames for o in outcomes[c])]
     if not chunk_dirs:
@@ -361,12 +430,12 @@ def run_conversion(
     sources = _merged_groups(job, chunk_dirs, work_dir, num_workers)
     job.merge(sources, merge_dir, pack_files=sources is chunk_dirs)
     summary = ConversionSummary(
-        output_root, True, episodes, frames, skipped, new_frames, time.perf_counter() - start
+        output_root, True, episodes, frames, skipped, new_frames, time.perf_counter() - start, None, repaired
     )
     summary_path = merge_dir / job.summary_file
     summary_path.parent.mkdir(parents=True, exist_ok=True)
-    summary_path.write_text(json.dumps(summary.to_dict(), indent=2))
+    summary_path.write_text(json.dumps({**summary.to_dict(), "fingerprint": job.fingerprint()}, indent=2))
     os.replace(merge_dir, output_root)
     if not keep_shards:
-        shutil.rmtree(work_dir)
+        remove_work_dir(work_dir, WORK_DIR_OWNER)
     return summary

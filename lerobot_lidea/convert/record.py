@@ -43,6 +43,10 @@ class FrameRecord:
     state: np.ndarray | None = None  # (10,) TCP vector [x, y, z, r6, width] (robot frames)
     action: np.ndarray | None = None  # (10,) commanded TCP vector (robot frames)
     calibrated_size: tuple[int, int] | None = None  # (H, W) the intrinsics were calibrated for, if known
+    # Position of the frame in the source's (subsampled) frame sequence, where the source knows it: records
+    # whose numbers are not consecutive have skipped frames between them, and the conversion splits the
+    # episode there, so that every written episode is continuous (timestamps = the source's frame numbers).
+    frame_number: int | None = None
 
     @property
     def is_robot(self) -> bool:

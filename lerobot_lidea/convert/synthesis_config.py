@@ -8,6 +8,7 @@ from pathlib import Path
 from lerobot_lidea.convert.config import ConvertConfig
 from lerobot_lidea.convert.inpaint import InpainterConfig, OpenCVInpainterConfig
 from lerobot_lidea.convert.placement import PlacementConfig
+from lerobot_lidea.utils.flags import check_min, check_positive
 
 
 @dataclass
@@ -40,9 +41,15 @@ class SynthesizeConfig(ConvertConfig):
     # Let scene surfaces in front of the robot (from the depth map) hide it.
     depth_occlusion: bool = True
 
-    def validate(self) -> None:
-        super().validate()
+    def check_options(self) -> None:
+        super().check_options()
         if self.stage not in (1, 2):
             raise ValueError(f"--stage must be 1 or 2, got {self.stage}")
+        check_min(self.smoothing, "--smoothing", 0, integer=False)
+        check_positive(self.ik_position_tolerance_m, "--ik_position_tolerance_m")
+        check_positive(self.ik_rotation_tolerance_rad, "--ik_rotation_tolerance_rad")
+
+    def validate(self) -> None:
+        super().validate()
         if self.stage == 1 and self.root is None:
             raise ValueError("--root=<output HPP directory> is required for --stage=1")

@@ -21,6 +21,8 @@ from tqdm import tqdm
 
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.geometry.validation import check_intrinsics, check_rigid_transform
+from lerobot_lidea.utils.cli import command
+from lerobot_lidea.utils.flags import check_min
 
 VISUAL_DTYPES = ("image", "video")
 ROTATION_TOL = 1e-3  # float32 storage of rot6d / extrinsics
@@ -34,6 +36,10 @@ class ValidateDatasetConfig:
     check_images: bool = True  # decode depth and hand masks (slower)
     image_stride: int = 1  # with check_images: decode every n-th frame
     max_reported: int = 20  # violations printed per check
+
+    def __post_init__(self) -> None:
+        check_min(self.image_stride, "--image_stride", 1)
+        check_min(self.max_reported, "--max_reported", 0)
 
 
 @dataclass(frozen=True)
@@ -288,6 +294,11 @@ def validate_dataset(
     image_stride: int = 1,
 ) -> list[Violation]:
     """All contract violations of a local dataset (empty list = valid)."""
+    if root is not None and not (Path(root) / "meta" / "info.json").is_file():
+        problem = (
+            "no such directory" if not Path(root).exists() else "not a LeRobotDataset (no meta/info.json)"
+        )
+        raise FileNotFoundError(f"--root={root}: {problem}")
     try:
         meta = LeRobotDatasetMetadata(repo_id, root=root)
     except Exception as error:  # the Hub fallback raises various errors offline
@@ -314,6 +325,7 @@ def summarise(violations: list[Violation], max_reported: int) -> str:
     return "\n".join(lines)
 
 
+@command("lidea-validate-dataset")
 @parser.wrap()
 def main(cfg: ValidateDatasetConfig) -> None:
     logging.basicConfig(level=logging.INFO)

@@ -15,8 +15,10 @@ import draccus
 from lerobot.utils.utils import init_logging
 
 from lerobot_lidea.distill.align_report import AlignReportConfig, run_report
+from lerobot_lidea.utils.cli import command
 
 
+@command("lidea-align-report")
 def main(argv: list[str] | None = None) -> None:
     init_logging()
     cfg = draccus.parse(AlignReportConfig, args=argv)

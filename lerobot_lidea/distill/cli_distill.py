@@ -17,8 +17,10 @@ from lerobot.utils.utils import init_logging
 
 from lerobot_lidea.distill.config import DistillConfig
 from lerobot_lidea.distill.trainer import train
+from lerobot_lidea.utils.cli import command
 
 
+@command("lidea-distill")
 def main(argv: list[str] | None = None) -> None:
     init_logging()
     cfg = draccus.parse(DistillConfig, args=argv)

@@ -12,8 +12,10 @@ import sys
 import draccus
 
 from lerobot_lidea.distill.push_encoder import PushEncoderConfig, push_encoder
+from lerobot_lidea.utils.cli import command
 
 
+@command("lidea-push-encoder")
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and not argv[0].startswith("-"):

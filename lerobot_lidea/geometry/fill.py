@@ -21,6 +21,8 @@ from lerobot_lidea.geometry.human_mask import dilate_mask, hand_mask_from_array
 from lerobot_lidea.geometry.unproject import depth_to_points, workspace_mask
 from lerobot_lidea.geometry.validation import (
     ArrayLike,
+    check_embodiment,
+    check_finite_number,
     check_image_shape,
     check_intrinsics,
     check_points,
@@ -75,8 +77,31 @@ class FilterAndFillParams:
     fill: bool = True
 
     def __post_init__(self):
-        if self.pixel_stride < 1:
-            raise ValueError(f"pixel_stride must be >= 1, got {self.pixel_stride}")
+        lo = _finite_vector(self.workspace_min, "workspace_min", 3)
+        hi = _finite_vector(self.workspace_max, "workspace_max", 3)
+        if (lo > hi).any():
+            raise ValueError(
+                f"workspace_min must be <= workspace_max on every axis, got {lo.tolist()} and {hi.tolist()}"
+            )
+        if not check_finite_number(self.voxel_size, "voxel_size") > 0:
+            raise ValueError(f"voxel_size must be > 0 (metres), got {self.voxel_size!r}")
+        for name, minimum in (("hand_dilation_px", 0), ("pixel_stride", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+                raise ValueError(f"{name} must be >= {minimum} (an integer), got {value!r}")
+        color = _finite_vector(self.gripper_color, "gripper_color", 3)
+        if (color < 0).any() or (color > 1).any():
+            raise ValueError(f"gripper_color must be RGB in [0, 1], got {color.tolist()}")
+
+
+def _finite_vector(values: object, name: str, size: int) -> np.ndarray:
+    try:
+        array = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {size} numbers, got {values!r}") from None
+    if array.shape != (size,) or not np.isfinite(array).all():
+        raise ValueError(f"{name} must be {size} finite numbers, got {values!r}")
+    return array
 
 
 @dataclass
@@ -145,7 +170,7 @@ def filter_and_fill(
             ``Embodiment.HUMAN`` (needs ``hand_mask`` (H, W) in any format ``hand_mask_from_array`` takes).
         rgb: optional (H, W, 3) colours. template: defaults to ``GripperTemplate()``.
     """
-    embodiment = Embodiment(int(embodiment))
+    embodiment = check_embodiment(embodiment)
     T_base_tcp = check_rigid_transform(T_base_tcp, "T_base_tcp")
     opening = check_opening(opening)
     depth = np.asarray(to_numpy(depth, "depth"))

@@ -20,6 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, NUM_HAND_KEYPOINTS
 from lerobot_lidea.geometry.gripper_template import PAD_SIZE
+from lerobot_lidea.geometry.validation import check_finite_number
 
 WRIST, THUMB_TIP, INDEX_MCP, INDEX_TIP, MIDDLE_MCP = 0, 4, 5, 8, 9
 DEFAULT_TIP_BIAS_M = PAD_SIZE[1]
@@ -54,8 +55,10 @@ def fit_gripper_to_hand(
 ) -> tuple[np.ndarray, float]:
     """(21, 3) keypoints (or (63,)) in a frame F -> (T_F_tcp (4, 4) float64, opening width m).
 
-    Raises ValueError on NaN/inf keypoints or a degenerate hand (coincident tips, approach along the tips).
+    Raises ValueError on NaN/inf keypoints, a degenerate hand (coincident tips, approach along the tips) or a
+    ``tip_bias`` that is not a finite width >= 0 (metres).
     """
+    tip_bias = check_finite_number(tip_bias, "tip_bias", minimum=0.0)
     keypoints = _check_keypoints(keypoints)
     if not np.isfinite(keypoints).all():
         raise ValueError("keypoints contain NaN/inf: cannot fit the gripper to a missing hand")
@@ -104,8 +107,11 @@ def fit_gripper_to_hand_sequence(
     frame repeated). Raises ValueError if every frame is missing.
     """
     keypoints = _check_keypoints(keypoints, sequence=True)
-    if smoothing < 0:
-        raise ValueError(f"smoothing must be >= 0 (Gaussian sigma in frames), got {smoothing}")
+    if isinstance(smoothing, bool) or not isinstance(smoothing, int | float | np.integer | np.floating):
+        raise ValueError(f"smoothing must be a number >= 0 (Gaussian sigma in frames), got {smoothing!r}")
+    if not (np.isfinite(smoothing) and smoothing >= 0):
+        raise ValueError(f"smoothing must be finite and >= 0 (Gaussian sigma in frames), got {smoothing!r}")
+    tip_bias = check_finite_number(tip_bias, "tip_bias", minimum=0.0)
     observed = np.isfinite(keypoints).all(axis=(1, 2))
     if not observed.any():
         raise ValueError(f"keypoints: all {len(keypoints)} frames are missing (NaN), nothing to fit")

@@ -46,14 +46,26 @@ def _as_depth_image(depth: ArrayLike) -> np.ndarray:
     return depth
 
 
+# Float colours may exceed [0, 1] by this much (resampling round-off).
+RGB_FLOAT_TOLERANCE = 1e-3
+
+
 def _as_rgb_image(rgb: ArrayLike, height: int, width: int) -> np.ndarray:
-    """Validated (H, W, 3) uint8 or float [0, 1] colour image."""
+    """Validated (H, W, 3) uint8 [0, 255] or float [0, 1] colour image; float values outside [0, 1] (e.g.
+    0-255 floats) or NaN raise instead of being passed on as colours."""
     rgb = to_numpy(rgb, "rgb")
     if rgb.ndim != 3 or rgb.shape[-1] != 3:
         raise ValueError(f"rgb must be an (H, W, 3) image, got shape {rgb.shape}")
     check_image_shape(rgb, "rgb", height, width)
     if rgb.dtype != np.uint8 and not np.issubdtype(rgb.dtype, np.floating):
         raise ValueError(f"rgb must be uint8 or float in [0, 1], got dtype {rgb.dtype}")
+    if rgb.dtype != np.uint8 and rgb.size:
+        low, high = float(rgb.min()), float(rgb.max())
+        if not (low >= -RGB_FLOAT_TOLERANCE and high <= 1.0 + RGB_FLOAT_TOLERANCE):  # False for NaN
+            hint = (
+                " (0-255 colours: pass uint8, or divide by 255)" if high > 1.0 + RGB_FLOAT_TOLERANCE else ""
+            )
+            raise ValueError(f"float rgb must be in [0, 1], got values in [{low:.4g}, {high:.4g}]{hint}")
     return rgb
 
 

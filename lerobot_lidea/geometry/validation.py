@@ -6,10 +6,13 @@ NumPy array in canonical shape so callers can use it directly.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 import torch
+
+from lerobot_lidea.dataset.contract import Embodiment
 
 ArrayLike = np.ndarray | torch.Tensor
 
@@ -87,3 +90,33 @@ def check_points(points: ArrayLike, name: str, colors: ArrayLike | None = None) 
             f"colors must have shape (N, C) with N = len({name}) = {points.shape[0]}, "
             f"got {tuple(colors.shape)}"
         )
+
+
+def check_embodiment(value: object, name: str = "embodiment") -> Embodiment:
+    """``Embodiment`` from a member or a number that is exactly 0 (robot) or 1 (human); anything else (0.7,
+    0.4, NaN, 2) raises instead of being rounded or truncated."""
+    if isinstance(value, Embodiment):
+        return value
+    array = to_numpy(value, name) if isinstance(value, torch.Tensor | np.ndarray) else value
+    if isinstance(array, np.ndarray):
+        if array.size != 1:
+            raise ValueError(f"{name} must be one value, 0 (robot) or 1 (human), got shape {array.shape}")
+        array = array.reshape(()).item()
+    if isinstance(array, bool) or not isinstance(array, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} must be 0 (robot) or 1 (human), got {value!r}")
+    number = float(array)
+    if not math.isfinite(number) or number not in (0.0, 1.0):
+        raise ValueError(f"{name} must be exactly 0 (robot) or 1 (human), got {number!r}")
+    return Embodiment(int(number))
+
+
+def check_finite_number(value: object, name: str, minimum: float | None = None) -> float:
+    """A finite float (``>= minimum`` if given); NaN, inf and non-numbers raise."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {number!r}")
+    if minimum is not None and number < minimum:
+        raise ValueError(f"{name} must be >= {minimum:g}, got {number!r}")
+    return number

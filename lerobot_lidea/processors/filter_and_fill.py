@@ -24,6 +24,7 @@ from lerobot_lidea.dataset.contract import Embodiment
 from lerobot_lidea.geometry.fill import FilterAndFillParams, HybridCloud, filter_and_fill
 from lerobot_lidea.geometry.gripper_template import GripperTemplate
 from lerobot_lidea.geometry.rotations import tcp_vector_to_pose
+from lerobot_lidea.geometry.validation import check_embodiment
 
 if TYPE_CHECKING:
     from lerobot_lidea.geometry.robot_filter import RobotFilter
@@ -31,6 +32,9 @@ if TYPE_CHECKING:
 BUILTIN_PREFIX = "builtin:"
 DEPTH_SCALE_TO_M = {DEPTH_MILLIMETER_UNIT: 1e-3, DEPTH_METER_UNIT: 1.0}
 POINT_CHANNELS = 6  # x, y, z, r, g, b
+# A measured gripper width may leave the 2F-85 stroke [0, 0.085] m by this much (sensor noise) and is clipped
+# to it; a width further outside is an error, not clipped.
+WIDTH_TOLERANCE_M = 1e-3
 
 
 def resolve_robot_description(spec: str) -> Path:
@@ -103,6 +107,14 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
             [float(v) for v in values]
             for values in (self.workspace_min, self.workspace_max, self.gripper_color)
         )
+        if isinstance(self.max_points, bool) or not isinstance(self.max_points, int) or self.max_points < 1:
+            raise ValueError(f"max_points must be an integer >= 1, got {self.max_points!r}")
+        if not (isinstance(self.robot_margin, int | float) and np.isfinite(self.robot_margin)) or (
+            self.robot_margin < 0
+        ):
+            raise ValueError(
+                f"robot_margin must be a finite distance >= 0 (metres), got {self.robot_margin!r}"
+            )
         self._params = FilterAndFillParams(
             workspace_min=tuple(self.workspace_min),
             workspace_max=tuple(self.workspace_max),
@@ -138,11 +150,18 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
         T_base_cam = self._required(observation, contract.extrinsics_key(cam), "camera extrinsics")[b]
         state = observation[contract.STATE_KEY][b].detach().cpu().double().numpy()
         T_base_tcp, opening = tcp_vector_to_pose(state)
+        opening = float(opening)
+        stroke = contract.GRIPPER_STROKE_M
+        if not (np.isfinite(opening) and -WIDTH_TOLERANCE_M <= opening <= stroke + WIDTH_TOLERANCE_M):
+            raise ValueError(
+                f"{contract.STATE_KEY}[{b}] gripper width (last value) must be in [0, {stroke}] m, the 2F-85 "
+                f"stroke, got {opening!r}"
+            )
         embodiment = observation.get(contract.EMBODIMENT_KEY)
         embodiment = (
             Embodiment.ROBOT
             if embodiment is None
-            else Embodiment(int(round(float(embodiment.reshape(-1)[b]))))
+            else check_embodiment(embodiment.reshape(-1)[b], f"{contract.EMBODIMENT_KEY}[{b}]")
         )
         joints = hand_mask = None
         if embodiment is Embodiment.ROBOT and self.filter_robot:

@@ -6,6 +6,7 @@ The result lives in LeRobot's robot calibration file ``<calibration_dir>/<id>.js
     {"cameras": {"front": {"T_base_cam": [16 floats, row-major], "K": null or [9 floats],
                             "method": "hand_eye" | "manual", "residual_m": 0.002, "created": "..."}}}
 
+Other top-level keys of the file (LeRobot's own calibration, notes) are kept when a calibration is saved.
 ``T_base_cam`` maps camera (OpenCV: x right, y down, z forward) coordinates to robot base coordinates. ``K``
 overrides the intrinsics the camera reports (leave ``null`` for a RealSense, whose factory intrinsics are read
 from the device). Every observation of the robot carries both (``<cam>.K*`` / ``<cam>.T_base_cam*``).
@@ -31,6 +32,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from lerobot_lidea.geometry.rotations import quat_wxyz_to_matrix
+from lerobot_lidea.geometry.validation import check_intrinsics
 
 CALIBRATION_METHODS = ("manual", "hand_eye")
 
@@ -50,8 +52,10 @@ class CameraCalibration:
         if T.shape != (16,):
             raise ValueError(f"T_base_cam must have 16 values (row-major 4x4), got {T.shape}")
         check_rigid_transform(T.reshape(4, 4), "T_base_cam")
-        if self.K is not None and np.asarray(self.K, dtype=float).shape != (9,):
-            raise ValueError(f"K must have 9 values (row-major 3x3) or be null, got {np.shape(self.K)}")
+        if self.K is not None:
+            if np.shape(self.K) != (9,):
+                raise ValueError(f"K must have 9 values (row-major 3x3) or be null, got {np.shape(self.K)}")
+            check_intrinsics(np.asarray(self.K, dtype=float), "K")  # fx, fy > 0, finite, last row 0 0 1
         if self.method not in CALIBRATION_METHODS:
             raise ValueError(f"method must be one of {CALIBRATION_METHODS}, got {self.method!r}")
 
@@ -66,9 +70,10 @@ class CameraCalibration:
 
 @dataclass
 class RobotCalibration:
-    """Content of the robot's calibration file."""
+    """Content of the robot's calibration file: the cameras, and the file's other top-level keys."""
 
     cameras: dict[str, CameraCalibration] = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
 
 
 def check_rigid_transform(T: np.ndarray, name: str, tolerance: float = 1e-4) -> None:
@@ -103,16 +108,35 @@ def load_calibration(path: Path) -> RobotCalibration:
         return RobotCalibration()
     try:
         data = json.loads(path.read_text())
-        cameras = {name: CameraCalibration(**entry) for name, entry in data.get("cameras", {}).items()}
-    except (json.JSONDecodeError, TypeError, ValueError) as e:
+        if not isinstance(data, dict) or not isinstance(data.get("cameras", {}), dict):
+            raise ValueError('expected a JSON object {"cameras": {<name>: {...}}, ...}')
+        cameras = {}
+        for name, entry in data.get("cameras", {}).items():
+            try:
+                cameras[name] = CameraCalibration(**entry)
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"cameras.{name}: {e}") from e
+    except (json.JSONDecodeError, UnicodeDecodeError, TypeError, ValueError) as e:
         raise ValueError(f"invalid robot calibration file {path}: {e}") from e
-    return RobotCalibration(cameras=cameras)
+    return RobotCalibration(cameras=cameras, extra={k: v for k, v in data.items() if k != "cameras"})
+
+
+def _other_keys_on_disk(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return {k: v for k, v in data.items() if k != "cameras"} if isinstance(data, dict) else {}
 
 
 def save_calibration(path: Path, calibration: RobotCalibration) -> None:
-    """Write atomically (temporary file + rename), so an interrupted write never leaves a truncated file."""
+    """Write atomically (temporary file + rename), so an interrupted write never leaves a truncated file.
+
+    The file's other top-level keys (those on disk, updated by ``calibration.extra``) are kept."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    payload = json.dumps({"cameras": {k: asdict(v) for k, v in calibration.cameras.items()}}, indent=2)
+    content = {**_other_keys_on_disk(path), **calibration.extra}
+    content["cameras"] = {k: asdict(v) for k, v in calibration.cameras.items()}
+    payload = json.dumps(content, indent=2)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as f:

@@ -28,6 +28,7 @@ from lerobot.robots.config import RobotConfig
 from lerobot.utils.constants import HF_LEROBOT_CALIBRATION, ROBOTS
 
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector, tcp_vector_to_pose
+from lerobot_lidea.geometry.validation import check_intrinsics
 from lerobot_lidea.robot.calibration import (
     CameraCalibration,
     CharucoBoardSpec,
@@ -43,6 +44,8 @@ from lerobot_lidea.robot.calibration import (
 from lerobot_lidea.robot.config_flexiv_rizon4 import FlexivRizon4Config
 from lerobot_lidea.robot.features import TCP_ACTION_NAMES, TCP_NAMES
 from lerobot_lidea.robot.safety import rotation_angle
+from lerobot_lidea.utils.cli import command
+from lerobot_lidea.utils.flags import check_min, check_positive
 
 logger = logging.getLogger(__name__)
 
@@ -64,6 +67,20 @@ class HandEyeConfig:
     seed: int = 0
     board: CharucoBoardSpec = field(default_factory=CharucoBoardSpec)
 
+    def __post_init__(self) -> None:
+        check_min(self.num_poses, "--hand_eye.num_poses", 3)
+        check_min(self.min_detections, "--hand_eye.min_detections", 3)
+        if self.min_detections > self.num_poses:
+            raise ValueError(
+                f"--hand_eye.min_detections ({self.min_detections}) must be <= --hand_eye.num_poses "
+                f"({self.num_poses})"
+            )
+        check_min(self.control_fps, "--hand_eye.control_fps", 1)
+        check_min(self.seed, "--hand_eye.seed", 0)
+        check_min(self.settle_s, "--hand_eye.settle_s", 0, integer=False)
+        for name in ("translation_m", "rotation_deg", "reach_timeout_s", "max_residual_m"):
+            check_positive(getattr(self, name), f"--hand_eye.{name}")
+
 
 @dataclass
 class CalibrateCameraConfig:
@@ -83,6 +100,15 @@ class CalibrateCameraConfig:
             raise ValueError(f"--robot.type must be {ROBOT_NAME}")
         if self.method not in ("manual", "hand_eye"):
             raise ValueError(f"--method must be 'manual' or 'hand_eye', got {self.method!r}")
+        for name, size in (("T_base_cam", 16), ("xyz", 3), ("quat_wxyz", 4), ("K", 9)):
+            value = getattr(self, name)
+            if value is not None and len(value) != size:
+                raise ValueError(f"--{name} needs {size} numbers, got {len(value)}")
+        if self.K is not None:
+            try:
+                check_intrinsics(np.asarray(self.K, dtype=float), "K")
+            except ValueError as error:
+                raise ValueError(f"--K (9 row-major numbers) is not valid intrinsics: {error}") from None
 
 
 class CalibratableRobot(Protocol):
@@ -209,6 +235,7 @@ def calibrate_camera(config: CalibrateCameraConfig) -> CameraCalibration:
         robot.disconnect()
 
 
+@command("lidea-calibrate-camera", (RuntimeError, TimeoutError))
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     calibrate_camera()

@@ -32,6 +32,20 @@ from lerobot_lidea.sim.recording import (
 )
 from lerobot_lidea.sim.scene import parse_embodiment
 from lerobot_lidea.sim.tasks import make_task
+from lerobot_lidea.utils.cli import command
+from lerobot_lidea.utils.flags import check_minimums
+
+# Rendered images smaller than this are refused (the camera model and the masks need a few pixels).
+MIN_IMAGE_SIZE = 16
+OPTION_MINIMUMS = {
+    "num_episodes": 1,
+    "seed": 0,
+    "image_width": MIN_IMAGE_SIZE,
+    "image_height": MIN_IMAGE_SIZE,
+    "episode_length": 1,
+    "num_workers": 1,
+    "episodes_per_shard": 1,
+}
 
 # Steps the scene keeps running after the expert's last waypoint (the result must persist, e.g. the block
 # stays).
@@ -58,6 +72,7 @@ class SimDemosConfig:
     episodes_per_shard: int = 10
 
     def __post_init__(self) -> None:
+        check_minimums(self, OPTION_MINIMUMS, optional=("episode_length",))
         make_task(self.task)  # validates the name
         parse_embodiment(self.embodiment)
         if self.render and self.root is None:
@@ -141,6 +156,7 @@ def evaluate_experts(cfg: SimDemosConfig) -> list[EpisodeResult]:
         env.close()
 
 
+@command("lidea-sim-demos")
 @parser.wrap()
 def main(cfg: SimDemosConfig) -> None:
     logging.basicConfig(level=logging.INFO)

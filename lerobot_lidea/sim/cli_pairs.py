@@ -32,6 +32,20 @@ from lerobot_lidea.sim.recording import (
 )
 from lerobot_lidea.sim.scene import SimConfig, TabletopSim
 from lerobot_lidea.sim.tasks import StageTracker, make_task
+from lerobot_lidea.utils.cli import command
+from lerobot_lidea.utils.flags import check_minimums
+
+MIN_IMAGE_SIZE = 16
+OPTION_MINIMUMS = {
+    "num_frames": 1,
+    "seed": 0,
+    "image_width": MIN_IMAGE_SIZE,
+    "image_height": MIN_IMAGE_SIZE,
+    "frames_per_sequence": 1,
+    "frame_stride": 1,
+    "num_workers": 1,
+    "sequences_per_shard": 1,
+}
 
 
 @dataclass
@@ -62,9 +76,7 @@ class SimPairsConfig:
                 "--real_like_robot=true is for --stage=1 (stage-2 pairs always have the robot image)"
             )
         make_task(self.task)  # validates the name
-        for name in ("num_frames", "frames_per_sequence", "frame_stride"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
+        check_minimums(self, OPTION_MINIMUMS)
 
     @property
     def pair_keys(self) -> tuple[str, str]:
@@ -137,6 +149,7 @@ def write_pair_shard(cfg: SimPairsConfig, shard: Shard, repo_id: str, root: Path
     return results
 
 
+@command("lidea-sim-pairs")
 @parser.wrap()
 def main(cfg: SimPairsConfig) -> None:
     logging.basicConfig(level=logging.INFO)

@@ -2,10 +2,18 @@
 
 A job of N episodes is cut into shards of consecutive episode indices; episode i always uses the seed
 ``seed + i``, so the result does not depend on the shard size or the number of worker processes. Each shard is
-written as its own LeRobotDataset into ``<root>.shards/`` (first into a temporary folder, renamed when
-finalised, so a shard folder that exists is complete); an interrupted job re-run with the same arguments
-skips the finished shards. The shards are then merged with LeRobot's ``aggregate_datasets`` into a
-temporary folder that is renamed to ``root``: a dataset at ``root`` is always complete.
+written as its own LeRobotDataset into ``<root>.shards/`` (first into a temporary folder, then renamed), and
+its results file ``shard-N.json`` is written last, atomically: that file is the commit point, so a shard
+without it is redone (whatever a killed run left of it is deleted first) and an interrupted job re-run with
+the same arguments skips exactly the committed shards. The shards are then merged with LeRobot's
+``aggregate_datasets`` into a temporary folder inside the work folder, renamed to ``root``: a dataset at
+``root`` is always complete.
+
+The work folder is created with a marker file (:mod:`lerobot_lidea.utils.workdir`): an existing
+``<root>.shards/`` without it (a folder of the user's own) is refused, never adopted or deleted. A work folder
+with no committed shard holds nothing worth keeping, so a run with other arguments may take it over (a run
+that failed on a bad argument does not block the corrected command); one with committed shards of another
+job is refused.
 """
 
 from __future__ import annotations
@@ -23,11 +31,15 @@ from lerobot.datasets.aggregate import aggregate_datasets
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from tqdm import tqdm
 
+from lerobot_lidea.convert.fs import write_json_atomic
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.sim.env import DEPTH_KEY, EXTRINSICS_KEY, K_KEY, MASK_KEY, RGB_KEY
+from lerobot_lidea.utils.workdir import claim_work_dir, remove_work_dir
 
 SHARDS_SUFFIX = ".shards"
 JOB_FILE = "job.json"
+MERGE_DIR = "merged.tmp"
+WORK_DIR_OWNER = "lidea-sim"
 
 
 @dataclass
@@ -106,20 +118,51 @@ def _run_shard(args: tuple) -> tuple[Shard, list[EpisodeResult]]:
     writer, job, shard, repo_id, shards_dir = args
     final = shards_dir / shard.name
     temporary = shards_dir / f".{shard.name}.tmp"
-    shutil.rmtree(temporary, ignore_errors=True)
+    # Not committed (no shard-N.json): anything of this shard is a killed run's leftover, in the job's own
+    # work folder. A dataset renamed into place just before a kill would otherwise block the rename below.
+    for leftover in (temporary, final):
+        shutil.rmtree(leftover, ignore_errors=True)
     results = writer(job, shard, f"{repo_id}_{shard.name}", temporary)
     if temporary.exists():
         temporary.rename(final)
-    (shards_dir / f"{shard.name}.json").write_text(json.dumps([asdict(r) for r in results]))
+    write_json_atomic(_results_path(shards_dir, shard), [asdict(r) for r in results])  # the commit point
     return shard, results
 
 
+def _results_path(shards_dir: Path, shard: Shard) -> Path:
+    return shards_dir / f"{shard.name}.json"
+
+
 def _load_shard_results(shards_dir: Path, shard: Shard) -> list[EpisodeResult] | None:
-    """Results of a shard finished by an earlier run (its json is written only after its dataset)."""
-    path = shards_dir / f"{shard.name}.json"
+    """Results of a shard committed by an earlier run (its json is written only after its dataset)."""
+    path = _results_path(shards_dir, shard)
     if not path.is_file():
         return None
     return [EpisodeResult(**entry) for entry in json.loads(path.read_text())]
+
+
+def _committed_shards(shards_dir: Path) -> list[Path]:
+    return sorted(shards_dir.glob("shard-*.json"))
+
+
+def _claim(shards_dir: Path, job_json: str) -> bool:
+    """Make ``shards_dir`` this job's work folder; True if it was created now."""
+    created = claim_work_dir(
+        shards_dir, WORK_DIR_OWNER, "the work folder of lidea-sim-demos / lidea-sim-pairs"
+    )
+    job_file = shards_dir / JOB_FILE
+    if job_file.exists() and job_file.read_text() != job_json:
+        if _committed_shards(shards_dir):
+            raise FileExistsError(
+                f"{shards_dir} holds shards of a different job ({job_file}); rerun with the same arguments "
+                f"to resume it, or delete {shards_dir} to start over"
+            )
+        logging.info("%s holds no finished shard of its earlier job: starting this job there", shards_dir)
+        for child in shards_dir.iterdir():
+            if child.is_dir():
+                shutil.rmtree(child)
+    job_file.write_text(job_json)
+    return created
 
 
 def write_sharded_dataset(
@@ -140,15 +183,25 @@ def write_sharded_dataset(
     if root.exists():
         raise FileExistsError(f"output dataset root {root} already exists; choose a new --root")
     shards_dir = root.with_name(root.name + SHARDS_SUFFIX)
-    shards_dir.mkdir(parents=True, exist_ok=True)
-    job_json = json.dumps(asdict(job), sort_keys=True, default=str)
-    job_file = shards_dir / JOB_FILE
-    if job_file.exists() and job_file.read_text() != job_json:
-        raise FileExistsError(
-            f"{shards_dir} holds shards of a different job ({job_file}); delete it or use the same arguments"
-        )
-    job_file.write_text(job_json)
+    created = _claim(shards_dir, json.dumps(asdict(job), sort_keys=True, default=str))
+    try:
+        return _write_and_merge(writer, job, repo_id, root, shards_dir, shards, num_workers, description)
+    except BaseException:
+        if created and not _committed_shards(shards_dir):  # nothing worth resuming: leave no trace
+            remove_work_dir(shards_dir, WORK_DIR_OWNER)
+        raise
 
+
+def _write_and_merge(
+    writer: ShardWriter,
+    job,
+    repo_id: str,
+    root: Path,
+    shards_dir: Path,
+    shards: list[Shard],
+    num_workers: int,
+    description: str,
+) -> list[EpisodeResult]:
     results: dict[int, list[EpisodeResult]] = {}
     pending = []
     for shard in shards:
@@ -184,7 +237,7 @@ def write_sharded_dataset(
         raise RuntimeError(
             f"no episode was kept (all {sum(map(len, results.values()))} failed); nothing written"
         )
-    temporary_root = root.with_name(f".{root.name}.tmp")
+    temporary_root = shards_dir / MERGE_DIR
     shutil.rmtree(temporary_root, ignore_errors=True)
     if len(written) == 1:
         shutil.copytree(shards_dir / written[0].name, temporary_root)
@@ -196,7 +249,7 @@ def write_sharded_dataset(
             aggr_root=temporary_root,
         )
     temporary_root.rename(root)
-    shutil.rmtree(shards_dir)
+    remove_work_dir(shards_dir, WORK_DIR_OWNER)
     return [r for s in shards for r in results[s.index]]
 
 

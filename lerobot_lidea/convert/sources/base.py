@@ -38,10 +38,12 @@ class OpenEpisode:
 
     ``frames`` yields records, or a :class:`BadInputError` for a frame that cannot be read (the conversion
     skips it and goes on); it raises :class:`BadInputError` when the rest of the episode cannot be read.
+    ``repaired`` names what the reader filled in for missing input (listed as repaired in the summary).
     """
 
     task: str
     frames: Iterator[FrameRecord | PairRecord | BadInputError]
+    repaired: list[BadInputError] = field(default_factory=list)
 
 
 class Source(abc.ABC):

@@ -15,6 +15,15 @@
            or the image demo JSON                       masks/<stem>.json (COCO RLE annotations)
 ```
 A frame without a ``poem/<stem>.npz`` has no hand and is skipped.
+
+Frames are the union of the stems of ``color/``, ``depth/`` and ``poem/``; integer stems are frame numbers
+(a number missing from all three folders is a dropped frame), other stems only give the order. Every
+``native_fps / fps``-th frame is kept, counted in frame numbers, so a missing file never shifts which source
+frame lands at which timestamp: the frame is skipped and named (colour PNG missing, depth PNG missing while
+the episode has depth, no POEM output), and the episode is split there into continuous episodes. An episode
+folder (one with ``intrinsics.json``, ``color/``, ``depth/`` or ``poem/``) without ``intrinsics.json`` is
+skipped and named; an episode without any depth PNG is written with depth 0 (no measurement) and listed as
+repaired.
 """
 
 from __future__ import annotations
@@ -38,6 +47,34 @@ REALSENSE_DEPTH_UNITS_PER_METRE = 1000.0
 DEFAULT_FPS = 30.0
 DEFAULT_TASK = "free hand motion"
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+EPISODE_ENTRIES = ("intrinsics.json", "color", "depth", "poem")
+# Integer stems are frame numbers unless they cover less than this share of their range (e.g. timestamps).
+MIN_FRAME_NUMBER_DENSITY = 0.5
+
+
+def _stems(folder: Path, suffixes: tuple[str, ...]) -> dict[str, Path]:
+    if not folder.is_dir():
+        return {}
+    return {p.stem: p for p in folder.iterdir() if p.suffix.lower() in suffixes and p.is_file()}
+
+
+def frame_sequence(stems: set[str]) -> list[tuple[str, str | None]]:
+    """Every source frame in time order as (name, stem), the stem None for a frame number missing from every
+    folder (integer stems are frame numbers; other stems, or sparse numbers such as timestamps, only give the
+    order)."""
+    if stems and all(stem.isdigit() for stem in stems):
+        by_number: dict[int, str] = {}
+        for stem in sorted(stems):
+            by_number.setdefault(int(stem), stem)
+        first, last = min(by_number), max(by_number)
+        if len(by_number) >= MIN_FRAME_NUMBER_DENSITY * (last - first + 1):
+            width = len(by_number[first])
+            return [
+                (by_number.get(number, f"{number:0{width}d}"), by_number.get(number))
+                for number in range(first, last + 1)
+            ]
+        return [(by_number[number], by_number[number]) for number in sorted(by_number)]
+    return [(stem, stem) for stem in sorted(stems)]
 
 
 @ConvertConfig.register_subclass("human-rgbd")
@@ -67,9 +104,15 @@ class HumanRGBDSource(Source):
 
     def list_episodes(self) -> list[EpisodeSpec]:
         src = Path(self.config.src)
-        episodes = sorted(p.parent for p in src.glob("*/intrinsics.json"))
+        if not src.is_dir():
+            raise BadInputError(src, "src", "not a directory")
+        episodes = sorted(
+            p
+            for p in src.iterdir()
+            if p.is_dir() and not p.name.startswith(".") and any((p / e).exists() for e in EPISODE_ENTRIES)
+        )
         if not episodes:
-            raise BadInputError(src, "episodes", "no <episode>/intrinsics.json found")
+            raise BadInputError(src, "episodes", "no <episode>/ folder with intrinsics.json, color/ or poem/")
         return [EpisodeSpec(p.name, str(p)) for p in episodes]
 
     @staticmethod
@@ -115,14 +158,40 @@ class HumanRGBDSource(Source):
             T_base_cam, T_path = self._T_base_cam(episode)
         units = float(meta.get("depth_units_per_metre", self.config.depth_units_per_metre))
         side = str(meta.get("hand_side", self.config.hand_side))
-        stems = sorted(p.stem for p in (episode / "color").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-        if not stems:
+        color_paths = _stems(episode / "color", IMAGE_SUFFIXES)
+        if not color_paths:
             raise BadInputError(episode / "color", "color", "no RGB frames", Scope.EPISODE)
-        stride = self.stride_for(float(meta.get("fps", self.native_fps)))
+        depth_stems = set(_stems(episode / "depth", (".png",)))
+        poem_stems = set(_stems(episode / "poem", (".npz",)))
+        sequence = frame_sequence(set(color_paths) | depth_stems | poem_stems)
+        try:
+            stride = self.stride_for(float(meta.get("fps", self.native_fps)))
+        except (TypeError, ValueError) as error:  # this episode's own rate: skip it, not the whole run
+            raise BadInputError(episode / "meta.json", "fps", str(error), Scope.EPISODE) from None
+        repaired = []
+        if not depth_stems:
+            repaired.append(
+                BadInputError(
+                    episode / "depth",
+                    "depth",
+                    "no depth/<stem>.png in this episode: depth written as 0 (no measurement)",
+                    Scope.EPISODE,
+                )
+            )
         frames = self._frames(
-            episode, stems[::stride], K, size, T_base_cam, units, side, str(intrinsics_path), T_path
+            episode,
+            sequence[::stride],
+            color_paths,
+            depth_stems,
+            K,
+            size,
+            T_base_cam,
+            units,
+            side,
+            str(intrinsics_path),
+            T_path,
         )
-        return OpenEpisode(str(meta.get("task", DEFAULT_TASK)), frames)
+        return OpenEpisode(str(meta.get("task", DEFAULT_TASK)), frames, repaired)
 
     def _mask(self, episode: Path, stem: str, size: tuple[int, int]) -> tuple[np.ndarray | None, str]:
         for path in (episode / "mask_data" / f"mask_{stem}.npy", episode / "masks" / f"{stem}.json"):
@@ -133,7 +202,9 @@ class HumanRGBDSource(Source):
     def _frames(
         self,
         episode: Path,
-        stems: list[str],
+        frames: list[tuple[str, str | None]],
+        color_paths: dict[str, Path],
+        depth_stems: set[str],
         K: np.ndarray,
         size: tuple[int, int],
         T_base_cam: np.ndarray,
@@ -142,11 +213,24 @@ class HumanRGBDSource(Source):
         K_path: str,
         T_path: str,
     ) -> Iterator[FrameRecord | BadInputError]:
-        color_paths = {p.stem: p for p in (episode / "color").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES}
-        for stem in stems:
+        for frame_number, (name, stem) in enumerate(frames):
+            if stem is None:
+                yield BadInputError(
+                    episode,
+                    "frames",
+                    "frame number missing from color/, depth/ and poem/ (dropped)",
+                    frame=name,
+                )
+                continue
             depth_path = episode / "depth" / f"{stem}.png"
             hand_path = episode / "poem" / f"{stem}.npz"
             try:
+                if stem not in color_paths:
+                    raise BadInputError(episode / "color" / f"{stem}.png", "rgb", "file is missing")
+                if depth_stems and stem not in depth_stems:
+                    raise BadInputError(
+                        depth_path, "depth", "file is missing (the episode's other frames have depth)"
+                    )
                 hand = load_npz(hand_path, "hand keypoints")
                 joints = to_numpy(
                     require_key(hand, "pred_joints_3d", hand_path, scope=Scope.FRAME),
@@ -168,13 +252,12 @@ class HumanRGBDSource(Source):
                         "K": K_path,
                         "T_base_cam": T_path,
                     },
-                    depth_m=read_depth_png(depth_path, depth_units_per_metre)
-                    if depth_path.is_file()
-                    else None,
+                    depth_m=read_depth_png(depth_path, depth_units_per_metre) if depth_stems else None,
                     hand_mask=mask,
                     keypoints_base=transform_points(T_base_cam, joints),
                     hand_side=side,
                     calibrated_size=size,
+                    frame_number=frame_number,
                 )
             except BadInputError as error:
                 error.frame = stem
