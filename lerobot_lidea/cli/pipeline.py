@@ -16,10 +16,6 @@ interrupted one from scratch (its partial output is removed first), so nothing h
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +23,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lerobot_lidea.cli.report import write_report
+from lerobot_lidea.cli.stages import merge_datasets, run_console_script, run_stage
 from lerobot_lidea.sim.tasks import make_task
 
 PRESETS = Path(__file__).resolve().parents[1] / "configs"  # also the repository's configs/ (a symlink)
@@ -101,7 +98,7 @@ class Pipeline:
                 ],
                 [],
             ),
-            ("merge", lambda: self._merge([robot, human], mixed), [mixed]),
+            ("merge", lambda: merge_datasets([robot, human], mixed), [mixed]),
         ]
         for run, dataset, ratio in (
             ("robot_only", robot, None),
@@ -128,31 +125,13 @@ class Pipeline:
         self.logs.mkdir(parents=True, exist_ok=True)
         self.markers.mkdir(parents=True, exist_ok=True)
         for name, action, outputs in tqdm(self.stages(), desc="lidea pipeline", unit="stage"):
-            marker = self.markers / f"{name}.done"
-            if marker.exists():
-                tqdm.write(f"[{name}] done earlier, skipped")
-                continue
-            for path in outputs:  # partial output of an interrupted run
-                shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
-            start = time.monotonic()
-            action()
-            marker.write_text(f"{time.monotonic() - start:.1f} s\n")
-            tqdm.write(f"[{name}] {time.monotonic() - start:.0f} s")
+            run_stage(name, action, outputs, self.markers)
         return self.out / "report" / "report.md"
 
     # ---------------------------------------------------------------- helpers
 
     def _run(self, log_name: str, argv: list[str], log_path: Path | None = None) -> None:
-        log_path = log_path or self.logs / f"{log_name}.log"
-        with open(log_path, "a") as log:
-            log.write(f"$ {' '.join(argv)}\n")
-            log.flush()
-            result = subprocess.run(_console_script(argv), stdout=log, stderr=subprocess.STDOUT)
-        if result.returncode != 0:
-            tail = "\n".join(log_path.read_text(errors="replace").splitlines()[-25:])
-            raise RuntimeError(
-                f"`{' '.join(argv)}` failed (exit {result.returncode}); see {log_path}:\n{tail}"
-            )
+        run_console_script(argv, log_path or self.logs / f"{log_name}.log")
 
     def _demos(self, embodiment: str, episodes: int, root: Path, seed: int) -> None:
         c = self.cfg
@@ -170,16 +149,6 @@ class Pipeline:
                 f"--image_height={c.image_height}",
             ],
         )
-
-    def _merge(self, roots: list[Path], merged: Path) -> None:
-        from lerobot.datasets.aggregate import aggregate_datasets
-
-        tmp = merged.with_name(merged.name + ".tmp")
-        shutil.rmtree(tmp, ignore_errors=True)
-        aggregate_datasets(
-            [f"local/{r.name}" for r in roots], f"local/{merged.name}", roots=roots, aggr_root=tmp
-        )
-        tmp.rename(merged)
 
     def _train(self, run_dir: Path, dataset: Path, human_ratio: float | None) -> None:
         c = self.cfg
@@ -227,9 +196,3 @@ class Pipeline:
         runs = {"robot only": self.out / "robot_only", "robot + human": self.out / "robot_human"}
         num_stages = len(make_task(self.cfg.task).stage_names)
         write_report(runs, self.out / "report", num_stages, title=f"LIDEA {self.cfg.task}")
-
-
-def _console_script(argv: list[str]) -> list[str]:
-    """Run a console script from this interpreter's environment, even if it is not on PATH."""
-    script = Path(sys.executable).with_name(argv[0])
-    return [str(script), *argv[1:]] if script.exists() else argv

@@ -1,0 +1,1 @@
+"""``lidea-benchmark``: LIDEA's claims measured in the simulator, cell by cell (docs/benchmark.md)."""
