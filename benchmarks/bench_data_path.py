@@ -15,22 +15,17 @@ the training process.
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
-import draccus
 import torch
-from lerobot.configs.train import TrainPipelineConfig
 from lerobot.datasets import dataset_reader
 from lerobot.datasets.factory import make_dataset
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.utils.constants import ACTION
+from train_config import dataset_parser, train_config
 
 import lerobot_policy_lidea  # noqa: F401  (registers the plugin and installs the backport)
 from lerobot_lidea.dataset import lerobot_backports
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 def seconds_per_item(dataset, indices: list[int]) -> float:
@@ -42,25 +37,13 @@ def seconds_per_item(dataset, indices: list[int]) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--root", required=True)
-    parser.add_argument("--repo_id", required=True)
-    parser.add_argument("--config_path", default=str(REPO / "configs" / "lidea_sim.yaml"))
+    parser = dataset_parser(__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=64)
     parser.add_argument("--batch_size", type=int, default=16)
     parser.add_argument("--updates", type=int, default=10)
     args, overrides = parser.parse_known_args()
     torch.set_num_threads(1)
-    cfg = draccus.parse(
-        TrainPipelineConfig,
-        args.config_path,
-        args=[
-            f"--dataset.repo_id={args.repo_id}",
-            f"--dataset.root={args.root}",
-            "--policy.device=cpu",
-            *[o for o in overrides if o != "--"],
-        ],
-    )
+    cfg = train_config(args, overrides)
     dataset = make_dataset(cfg)
     generator = torch.Generator().manual_seed(0)
     indices = torch.randint(0, len(dataset), (args.samples,), generator=generator).tolist()

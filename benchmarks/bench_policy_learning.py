@@ -13,47 +13,28 @@ Anything after ``--`` is a ``lerobot-train`` flag applied on top of ``--config_p
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
-import draccus
 import torch
-from lerobot.configs.train import TrainPipelineConfig
 from lerobot.datasets.factory import make_dataset
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.utils.constants import ACTION
+from train_config import dataset_parser, train_config
 
 import lerobot_policy_lidea  # noqa: F401
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.policy.dense_features_step import dense_features_key
 
-REPO = Path(__file__).resolve().parents[1]
-
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--root", required=True)
-    parser.add_argument("--repo_id", required=True)
-    parser.add_argument("--config_path", default=str(REPO / "configs" / "lidea_sim.yaml"))
+    parser = dataset_parser(__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--batch_size", type=int, default=16)
     parser.add_argument("--replay_frames", type=int, default=24)
     args, overrides = parser.parse_known_args()
-    overrides = [o for o in overrides if o != "--"]
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    cfg = draccus.parse(
-        TrainPipelineConfig,
-        args.config_path,
-        args=[
-            f"--dataset.repo_id={args.repo_id}",
-            f"--dataset.root={args.root}",
-            "--policy.device=cpu",
-            "--policy.color_jitter_p=0",
-            *overrides,
-        ],
-    )
+    cfg = train_config(args, overrides, "--policy.color_jitter_p=0")
     dataset = make_dataset(cfg)
     policy = make_policy(cfg.policy, ds_meta=dataset.meta)
     preprocessor, _ = make_pre_post_processors(cfg.policy, dataset_stats=dataset.meta.stats)
