@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from lerobot_lidea.benchmark.config import UsageError
+from lerobot_lidea.utils.cli import UsageError
 
 RobotData = Literal["none", "few", "all"]
 HumanData = Literal["none", "in_distribution", "ood"]

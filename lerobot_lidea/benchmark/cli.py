@@ -11,27 +11,22 @@ same command skips finished cells and redoes an interrupted one; results: ``<out
 from __future__ import annotations
 
 import logging
-import sys
 
 import draccus
-from draccus.utils import DecodingError
 
-from lerobot_lidea.benchmark.config import BenchmarkConfig, UsageError
+from lerobot_lidea.benchmark.config import BenchmarkConfig
 from lerobot_lidea.benchmark.runner import Benchmark
+from lerobot_lidea.utils.cli import command
 
 PROG = "lidea-benchmark"
-USAGE_EXIT_CODE = 2
 
 
+@command(PROG)
 def main(argv: list[str] | None = None) -> None:
+    """A user error (flag, file, output folder) ends with one `lidea-benchmark: error:` line, exit 2."""
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
-    try:
-        cfg = draccus.parse(BenchmarkConfig, args=argv, prog=PROG)
-        benchmark = Benchmark(cfg)
-        results = benchmark.run()
-    except (UsageError, DecodingError) as error:
-        print(f"{PROG}: error: {error}", file=sys.stderr, flush=True)
-        raise SystemExit(USAGE_EXIT_CODE) from None
+    cfg = draccus.parse(BenchmarkConfig, args=argv, prog=PROG)
+    results = Benchmark(cfg).run()
     print(f"results: {results}")
     print(f"table:   {results.with_name('results.md')}")
 

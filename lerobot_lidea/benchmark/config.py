@@ -18,6 +18,7 @@ from pathlib import Path
 import yaml
 
 from lerobot_lidea.sim.tasks import TASKS
+from lerobot_lidea.utils.cli import UsageError
 
 PRESETS = Path(__file__).resolve().parents[1] / "configs"  # also the repository's configs/ (a symlink)
 # Fields that select what to run or where, not what a cell measures: left out of the output fingerprint.
@@ -32,10 +33,6 @@ CELL_POLICY_FLAGS = (
     "--policy.fill_gripper",
     "--policy.human_sampling_ratio",
 )
-
-
-class UsageError(ValueError):
-    """A bad flag, file or output folder: printed as one ``error:`` line, exit code 2."""
 
 
 @dataclass

@@ -28,16 +28,12 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lerobot_lidea.benchmark.cells import BY_NAME, CELL_NAMES, Cell, select_cells
-from lerobot_lidea.benchmark.config import (
-    BenchmarkConfig,
-    UsageError,
-    policy_preset_backbone,
-    preset_value,
-)
+from lerobot_lidea.benchmark.config import BenchmarkConfig, policy_preset_backbone, preset_value
 from lerobot_lidea.benchmark.results import eval_metrics, write_results
 from lerobot_lidea.cli.report import parse_train_log
 from lerobot_lidea.cli.stages import merge_datasets, run_console_script, run_stage, stage_seconds
 from lerobot_lidea.sim.tasks import make_task
+from lerobot_lidea.utils.cli import UsageError
 
 CONFIG_FILE = "benchmark_config.json"
 LOCK_FILE = ".lock"
