@@ -6,14 +6,21 @@
 Every frame goes through the policy's pre-processor once (hybrid cloud + dense features, kept in memory), then
 the model alone trains on random batches (AdamW, the preset's learning rate, no schedule), so configurations
 can be compared at a fraction of ``lerobot-train``'s cost. Reported: the mean distance between the first
-action of the sampled chunk and the recorded action on fixed training frames, and the per-axis x0 error of
-the head at several diffusion steps (a head that ignores its input has the same xyz error at every step).
+action of the sampled chunk and the recorded action on fixed training frames; the per-axis x0 error of
+the head at several diffusion steps (a head that ignores its input has the same xyz error at every step);
+and the **scene error**: on the first frame of every episode (the arm at its home pose, so only the scene
+says where to go) the distance between the chunk's action ``--scene_horizon`` steps ahead and the recorded
+one, beside the error of always predicting the mean recorded action. A policy that copies its state, or
+whose scene encoding carries no object positions, scores no better than the mean there.
+``--frames_cache`` keeps the pre-processed frames in a file for the next configuration with the same
+pre-processing (checked; a different one is an error).
 Anything after ``--`` is a ``lerobot-train`` flag applied on top of ``--config_path``.
 """
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import torch
 from lerobot.datasets.factory import make_dataset
@@ -31,6 +38,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--batch_size", type=int, default=16)
     parser.add_argument("--replay_frames", type=int, default=24)
+    parser.add_argument("--scene_horizon", type=int, default=10)
+    parser.add_argument("--frames_cache", type=Path, default=None)
     args, overrides = parser.parse_known_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -48,18 +57,32 @@ def main() -> None:
         contract.EMBODIMENT_KEY,
         contract.STATE_KEY,
     ]
-    start = time.perf_counter()
-    store: dict[str, list] = {key: [] for key in [*keys, ACTION]}
-    for batch in torch.utils.data.DataLoader(dataset, batch_size=32, num_workers=1):
-        actions = batch.pop(ACTION)
-        with torch.no_grad():
-            observation = preprocessor(batch)
-        for key in keys:
-            store[key].append(observation[key])
-        store[ACTION].append(actions)
-    frames = {key: torch.cat(values) for key, values in store.items()}
+    step_configs = [step.get_config() for step in preprocessor.steps if hasattr(step, "get_config")]
+    fingerprint = repr((str(args.root), args.repo_id, step_configs))
+    if args.frames_cache is not None and args.frames_cache.exists():
+        frames = torch.load(args.frames_cache)
+        if frames.pop("fingerprint") != fingerprint:
+            raise SystemExit(f"--frames_cache {args.frames_cache}: from another dataset or pre-processor")
+        print(f"loaded {len(frames[ACTION])} pre-processed frames from {args.frames_cache}")
+    else:
+        start = time.perf_counter()
+        store: dict[str, list] = {key: [] for key in [*keys, ACTION, "frame_index"]}
+        for batch in torch.utils.data.DataLoader(dataset, batch_size=32, num_workers=1):
+            actions = batch.pop(ACTION)
+            with torch.no_grad():
+                observation = preprocessor(batch)
+            for key in keys:
+                store[key].append(observation[key])
+            store[ACTION].append(actions)
+            store["frame_index"].append(batch["frame_index"])
+        frames = {key: torch.cat(values) for key, values in store.items()}
+        print(f"pre-processed {len(frames[ACTION])} frames in {time.perf_counter() - start:.0f} s")
+        if args.frames_cache is not None:
+            partial = args.frames_cache.with_suffix(".partial")
+            torch.save({**frames, "fingerprint": fingerprint}, partial)
+            partial.rename(args.frames_cache)
+    episode_starts = frames.pop("frame_index") == 0
     num_frames = len(frames[ACTION])
-    print(f"pre-processed {num_frames} frames in {time.perf_counter() - start:.0f} s")
 
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.policy.optimizer_lr)
     start = time.perf_counter()
@@ -81,10 +104,11 @@ def main() -> None:
         chunk = policy.model.generate_actions(batch, noise=torch.randn(recorded.shape, generator=generator))
         error = (chunk[:, 0, :3] - recorded[:, 0, :3]).norm(dim=-1).mean()
         print(f"replay: first action {error:.3f} m from the recorded one (mean over {len(rows)} frames)")
-        readout, _ = policy.model.encode(batch, *policy.model.observation_geometry(batch))
-        condition = policy.model.condition(readout, batch[contract.STATE_KEY].float())
+        geometry = policy.model.observation_geometry(batch)
+        state = batch[contract.STATE_KEY].float()
+        condition, origin, _ = policy.model.encode_condition(batch, *geometry, state)
         head = policy.model.head
-        clean = policy.model.action_normalizer.normalize(recorded)
+        clean = policy.model.normalized_target(recorded, origin)
         for t in (5, 30, 60, 90, 99):
             timesteps = torch.full((len(rows),), t)
             noisy = head.scheduler.add_noise(clean, torch.randn(clean.shape, generator=generator), timesteps)
@@ -95,6 +119,18 @@ def main() -> None:
             per_axis = ((predicted - clean) ** 2).mean(dim=(0, 1))
             xyz = per_axis[:3].numpy().round(4)
             print(f"t={t}: normalised x0 squared error xyz {xyz}, width {per_axis[9]:.4f}")
+
+        starts = episode_starts.nonzero().squeeze(1)
+        batch = {key: frames[key][starts] for key in keys}
+        recorded = frames[ACTION][starts][:, args.scene_horizon, :3]
+        noise = torch.randn((len(starts), *frames[ACTION].shape[1:]), generator=generator)
+        predicted = policy.model.generate_actions(batch, noise=noise)[:, args.scene_horizon, :3]
+        error = (predicted - recorded).norm(dim=-1).mean()
+        baseline = (recorded - recorded.mean(0)).norm(dim=-1).mean()
+        print(
+            f"scene error: action {args.scene_horizon} steps ahead at the {len(starts)} episode starts "
+            f"{error:.3f} m (always predicting the mean: {baseline:.3f} m)"
+        )
 
 
 if __name__ == "__main__":

@@ -207,7 +207,14 @@ def test_human_sampling_ratio_reweights_the_per_sample_loss(prepared):
             "dense_features.front",
         ),
         (lambda b: b[contract.extrinsics_key()].__setitem__((0, 3), float("nan")), "T_base_cam.*NaN"),
-        (lambda b: b[ACTION].__setitem__((1, 0, 0), float("inf")), "'action' contains NaN"),
+        (
+            lambda b: b[ACTION].__setitem__((1, 0, 0), float("inf")),
+            r"'action' contains NaN or inf values \(sample 1, episode 0, dataset index 1\)",
+        ),
+        (
+            lambda b: b[contract.POINTCLOUD_KEY].__setitem__((2, 0, 0), float("nan")),
+            r"valid points \(sample 2, episode 1, dataset index 3\)",
+        ),
         (lambda b: b[contract.EMBODIMENT_KEY].__setitem__(0, 3.0), r"0 \(robot\) or 1 \(human\)"),
     ],
 )
@@ -299,3 +306,46 @@ def test_config_without_depth_or_with_a_wrong_action_is_rejected_by_name():
     config.output_features = {ACTION: PolicyFeature(FeatureType.ACTION, (7,))}
     with pytest.raises(ValueError, match=r"shape \(10,\)"):
         LideaPolicy(config)
+
+
+def _translated(batch: dict, offset: torch.Tensor) -> dict:
+    """The same observation with the whole scene, the camera and the TCP moved by ``offset`` (metres)."""
+    moved = {k: v.clone() if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
+    moved[contract.POINTCLOUD_KEY][..., :3] += offset
+    T_base_cam = moved[contract.extrinsics_key()].view(-1, 4, 4)
+    T_base_cam[:, :3, 3] += offset
+    moved[contract.STATE_KEY][:, :3] += offset
+    return moved
+
+
+@pytest.mark.parametrize("tcp_centred", [True, False])
+def test_tcp_centred_policy_moves_its_chunk_with_a_translated_scene(prepared, tcp_centred):
+    symmetric = {"action_xyz_min": (-0.6,) * 3, "action_xyz_max": (0.6,) * 3} if tcp_centred else {}
+    policy = prepared.policy(tcp_centred=tcp_centred, state_condition=True, **symmetric).eval()
+    offset = torch.tensor([0.25, -0.125, 0.0625])
+    generator = torch.Generator().manual_seed(3)
+    noise = torch.randn(3, policy.config.chunk_size, contract.STATE_DIM, generator=generator)
+    chunk = policy.predict_action_chunk(prepared.batch_copy(), noise=noise)
+    moved = policy.predict_action_chunk(_translated(prepared.batch, offset), noise=noise)
+    expected = torch.cat([chunk[..., :3] + offset, chunk[..., 3:]], dim=-1)
+    if tcp_centred:
+        torch.testing.assert_close(moved, expected, atol=1e-4, rtol=0)
+    else:  # absolute base-frame geometry: no such invariance (and the test above can fail)
+        assert (moved - expected).abs().max() > 1e-3
+
+
+def test_tcp_centred_action_range_is_symmetric_about_the_tcp():
+    config = LideaConfig(tcp_centred=True, action_range_margin_m=0.0, augment_translation_m=0.0)
+    stats = {ACTION: {"min": [0.4, -0.2, 0.0] + [0] * 7, "max": [0.7, 0.2, 0.3] + [0] * 7}}
+    config.fit_action_range(stats)
+    torch.testing.assert_close(torch.tensor(config.action_xyz_max), torch.tensor([0.3, 0.4, 0.3]))
+    torch.testing.assert_close(torch.tensor(config.action_xyz_min), -torch.tensor([0.3, 0.4, 0.3]))
+
+
+def test_gripper_point_spacing_defaults_to_the_voxel_size_and_thins_the_filled_gripper():
+    from lerobot_lidea.policy.processor_lidea import make_filter_and_fill_step
+
+    default = make_filter_and_fill_step(LideaConfig(voxel_size=0.01))
+    coarse = make_filter_and_fill_step(LideaConfig(voxel_size=0.01, gripper_point_spacing=0.03))
+    assert default.gripper_point_spacing == 0.01 and coarse.gripper_point_spacing == 0.03
+    assert len(coarse._template.points(0.05)) < len(default._template.points(0.05)) / 4

@@ -34,9 +34,22 @@ def _shape(key: str, value: torch.Tensor, expected: tuple) -> None:
         raise ValueError(f"LIDEA batch key {key!r} must have shape {wanted}, got {tuple(value.shape)}")
 
 
-def _finite(key: str, value: torch.Tensor) -> None:
+def _where(batch: dict[str, Any], bad_samples: torch.Tensor) -> str:
+    """Where the first bad sample came from: its episode and dataset index when the batch carries them
+    (LeRobot's pre-processor keeps ``episode_index`` and ``index``, not ``frame_index``)."""
+    sample = int(bad_samples.nonzero()[0, 0])
+    origin = [
+        f"{name} {int(batch[key].reshape(-1)[sample])}"
+        for key, name in (("episode_index", "episode"), ("index", "dataset index"))
+        if isinstance(batch.get(key), torch.Tensor) and batch[key].numel() > sample
+    ]
+    return f" (sample {sample}" + "".join(f", {o}" for o in origin) + ")"
+
+
+def _finite(key: str, value: torch.Tensor, batch: dict[str, Any]) -> None:
     if value.is_floating_point() and not torch.isfinite(value).all():
-        raise ValueError(f"LIDEA batch key {key!r} contains NaN or inf values")
+        bad = ~torch.isfinite(value).flatten(1).all(1)
+        raise ValueError(f"LIDEA batch key {key!r} contains NaN or inf values{_where(batch, bad)}")
 
 
 def validate_batch(batch: dict[str, Any], config: LideaConfig, with_action: bool) -> int:
@@ -51,28 +64,32 @@ def validate_batch(batch: dict[str, Any], config: LideaConfig, with_action: bool
     _shape(contract.POINTCLOUD_MASK_KEY, mask, (batch_size, num_points))
     if mask.dtype != torch.bool:
         raise TypeError(f"{contract.POINTCLOUD_MASK_KEY!r} must be bool, got {mask.dtype}")
-    if not torch.isfinite(cloud[..., :3][mask]).all():
-        raise ValueError(f"LIDEA batch key {contract.POINTCLOUD_KEY!r} has NaN or inf among its valid points")
+    bad_points = ~torch.isfinite(cloud[..., :3]).all(-1) & mask
+    if bad_points.any():
+        raise ValueError(
+            f"LIDEA batch key {contract.POINTCLOUD_KEY!r} has NaN or inf among its valid points"
+            f"{_where(batch, bad_points.any(1))}"
+        )
 
     features_key = dense_features_key(config.camera)
     features = _tensor(batch, features_key, "dense DINOv3 features from lidea_dense_features")
     _shape(features_key, features, (batch_size, config.vision_feature_dim, *config.feature_grid))
-    _finite(features_key, features)
+    _finite(features_key, features, batch)
 
     depth = _tensor(batch, config.depth_key, "depth image, for the patch centres")
     _shape(config.depth_key, depth, (batch_size, 1, None, None))
-    _finite(config.depth_key, depth)
+    _finite(config.depth_key, depth, batch)
     for key, size in (
         (contract.intrinsics_key(config.camera), 9),
         (contract.extrinsics_key(config.camera), 16),
     ):
         value = _tensor(batch, key, "camera calibration")
         _shape(key, value, (batch_size, size))
-        _finite(key, value)
+        _finite(key, value, batch)
     if contract.EMBODIMENT_KEY in batch:
-        _finite(contract.EMBODIMENT_KEY, _tensor(batch, contract.EMBODIMENT_KEY, "embodiment tag"))
+        _finite(contract.EMBODIMENT_KEY, _tensor(batch, contract.EMBODIMENT_KEY, "embodiment tag"), batch)
     if with_action:
         action = _tensor(batch, ACTION, "training target")
         _shape(ACTION, action, (batch_size, config.chunk_size, contract.STATE_DIM))
-        _finite(ACTION, action)
+        _finite(ACTION, action, batch)
     return batch_size

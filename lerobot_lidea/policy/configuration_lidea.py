@@ -107,6 +107,9 @@ class LideaConfig(PreTrainedConfig):
     workspace_max: tuple[float, float, float] = (1.2, 0.7, 0.9)
     voxel_size: float = 0.005
     max_points: int = 40000
+    # Spacing of the virtual gripper's surface samples; None = `voxel_size` (one sample per voxel). A coarser
+    # spacing keeps the gripper from outnumbering the objects' voxels in a low-resolution cloud.
+    gripper_point_spacing: float | None = None
 
     # Dense 2D encoder (frozen DINOv3, routed by embodiment).
     vision_backbone: str = "facebook/dinov3-vitb16-pretrain-lvd1689m"
@@ -155,6 +158,10 @@ class LideaConfig(PreTrainedConfig):
     # Also condition the head on the TCP state (normalised like the actions). RISE-2 does not; the state is
     # embodiment-agnostic here (the robot's TCP, or a human frame's fitted virtual gripper).
     state_condition: bool = False
+    # Centre the geometry on the TCP: the cloud, the patch centres and the action positions are expressed
+    # relative to the current TCP position (base-frame axes), so "move to that object" is the same target
+    # wherever the gripper is. The action range becomes symmetric (see `fit_action_range`).
+    tcp_centred: bool = False
 
     # Training augmentation (RISE-2): rigid transform about the cloud centroid, colour jitter of DINO input.
     augment_translation_m: float = 0.2
@@ -239,6 +246,7 @@ class LideaConfig(PreTrainedConfig):
 
         The range is widened on every axis by ``action_range_margin_m + augment_translation_m``; rotations
         of the augmentation move targets further, which DDIM's ``clip_sample`` tolerates for those samples.
+        With ``tcp_centred`` the range is ± the widened range's extent (targets relative to the TCP).
         """
         if self.action_xyz_min is not None:
             return
@@ -255,6 +263,10 @@ class LideaConfig(PreTrainedConfig):
         margin = self.action_range_margin_m + self.augment_translation_m
         low = [float(v) - margin for v in list(stats["min"])[:3]]
         high = [float(v) + margin for v in list(stats["max"])[:3]]
+        if self.tcp_centred:
+            # A target is at most the action range's extent away from a TCP inside that range.
+            extent = [hi - lo for lo, hi in zip(low, high, strict=True)]
+            low, high = [-e for e in extent], extent
         self.action_xyz_min, self.action_xyz_max = tuple(low), tuple(high)
 
     @property

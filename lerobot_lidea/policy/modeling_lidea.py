@@ -88,6 +88,11 @@ def batch_tokens(
     return tokens, positions, padding
 
 
+def shift_positions(tcp: Tensor, offset: Tensor) -> Tensor:
+    """(B, T, 10) ``[xyz, rot6d, width]`` poses with ``offset`` (B, 1, 3) added to their positions."""
+    return torch.cat([tcp[..., :3] + offset, tcp[..., 3:]], dim=-1)
+
+
 class LideaModel(nn.Module):
     """Observation encoder + diffusion head (all trainable parts of the policy)."""
 
@@ -171,6 +176,24 @@ class LideaModel(nn.Module):
             return readout
         return torch.cat([readout, self.action_normalizer.normalize(state)], dim=-1)
 
+    def encode_condition(
+        self,
+        batch: dict[str, Tensor],
+        cloud: Tensor,
+        mask: Tensor,
+        centres: Tensor,
+        centres_valid: Tensor,
+        state: Tensor,
+    ) -> tuple[Tensor, Tensor, dict[str, float]]:
+        """The head's condition, the geometry's origin (B, 1, 3) and encoder stats.
+
+        The origin is the TCP position with ``tcp_centred`` (cloud, patch centres, state and actions are then
+        relative to it), else zero (base frame).
+        """
+        origin = state[:, None, :3] if self.config.tcp_centred else torch.zeros_like(state[:, None, :3])
+        readout, stats = self.encode(batch, cloud - origin, mask, centres - origin, centres_valid)
+        return self.condition(readout, shift_positions(state[:, None], -origin)[:, 0]), origin, stats
+
     def compute_loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """Per-sample diffusion loss (B,) on the normalised, augmented chunk."""
         cloud, mask, centres, centres_valid = self.observation_geometry(batch)
@@ -182,16 +205,20 @@ class LideaModel(nn.Module):
             centres = transform_points(transforms, centres)
             actions = transform_tcp_vectors(transforms, actions)
             state = transform_tcp_vectors(transforms, state[:, None])[:, 0]
-        readout, stats = self.encode(batch, cloud, mask, centres, centres_valid)
-        cond = self.condition(readout, state)
-        return self.head.loss(self.action_normalizer.normalize(actions), cond), stats
+        cond, origin, stats = self.encode_condition(batch, cloud, mask, centres, centres_valid, state)
+        return self.head.loss(self.normalized_target(actions, origin), cond), stats
+
+    def normalized_target(self, actions: Tensor, origin: Tensor) -> Tensor:
+        """(B, T, 10) base-frame poses → the head's normalised target, relative to ``origin`` (B, 1, 3)."""
+        return self.action_normalizer.normalize(shift_positions(actions, -origin))
 
     @torch.no_grad()
     def generate_actions(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
         """(B, chunk, 10) absolute base-frame TCP poses."""
-        readout, _ = self.encode(batch, *self.observation_geometry(batch))
-        cond = self.condition(readout, batch[contract.STATE_KEY].float())
-        return self.action_normalizer.unnormalize(self.head.sample(cond, noise=noise))
+        state = batch[contract.STATE_KEY].float()
+        cond, origin, _ = self.encode_condition(batch, *self.observation_geometry(batch), state)
+        actions = self.action_normalizer.unnormalize(self.head.sample(cond, noise=noise))
+        return shift_positions(actions, origin)
 
 
 class LideaPolicy(PreTrainedPolicy):

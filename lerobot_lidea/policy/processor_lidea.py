@@ -34,7 +34,7 @@ def make_filter_and_fill_step(config: LideaConfig) -> FilterAndFillProcessorStep
         workspace_max=list(config.workspace_max),
         voxel_size=config.voxel_size,
         max_points=config.max_points,
-        gripper_point_spacing=config.voxel_size,  # one template point per voxel of the policy's lattice
+        gripper_point_spacing=config.gripper_point_spacing or config.voxel_size,
         filter_robot=config.filter_robot,
         filter_human=config.filter_human,
         fill_gripper=config.fill_gripper,
