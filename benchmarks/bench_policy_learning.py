@@ -20,26 +20,23 @@ Anything after ``--`` is a ``lerobot-train`` flag applied on top of ``--config_p
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import torch
 from lerobot.datasets.factory import make_dataset
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.utils.constants import ACTION
-from train_config import dataset_parser, train_config
+from train_config import dataset_parser, model_input_keys, preprocessed_frames, train_config
 
 import lerobot_policy_lidea  # noqa: F401
 from lerobot_lidea.dataset import contract
-from lerobot_lidea.policy.dense_features_step import dense_features_key
 
 
 def main() -> None:
-    parser = dataset_parser(__doc__.splitlines()[0])
+    parser = dataset_parser(__doc__.splitlines()[0], frames_cache=True)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--batch_size", type=int, default=16)
     parser.add_argument("--replay_frames", type=int, default=24)
     parser.add_argument("--scene_horizon", type=int, default=10)
-    parser.add_argument("--frames_cache", type=Path, default=None)
     args, overrides = parser.parse_known_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -47,40 +44,8 @@ def main() -> None:
     dataset = make_dataset(cfg)
     policy = make_policy(cfg.policy, ds_meta=dataset.meta)
     preprocessor, _ = make_pre_post_processors(cfg.policy, dataset_stats=dataset.meta.stats)
-    keys = [
-        contract.POINTCLOUD_KEY,
-        contract.POINTCLOUD_MASK_KEY,
-        dense_features_key(cfg.policy.camera),
-        cfg.policy.depth_key,
-        contract.intrinsics_key(cfg.policy.camera),
-        contract.extrinsics_key(cfg.policy.camera),
-        contract.EMBODIMENT_KEY,
-        contract.STATE_KEY,
-    ]
-    step_configs = [step.get_config() for step in preprocessor.steps if hasattr(step, "get_config")]
-    fingerprint = repr((str(args.root), args.repo_id, step_configs))
-    if args.frames_cache is not None and args.frames_cache.exists():
-        frames = torch.load(args.frames_cache)
-        if frames.pop("fingerprint") != fingerprint:
-            raise SystemExit(f"--frames_cache {args.frames_cache}: from another dataset or pre-processor")
-        print(f"loaded {len(frames[ACTION])} pre-processed frames from {args.frames_cache}")
-    else:
-        start = time.perf_counter()
-        store: dict[str, list] = {key: [] for key in [*keys, ACTION, "frame_index"]}
-        for batch in torch.utils.data.DataLoader(dataset, batch_size=32, num_workers=1):
-            actions = batch.pop(ACTION)
-            with torch.no_grad():
-                observation = preprocessor(batch)
-            for key in keys:
-                store[key].append(observation[key])
-            store[ACTION].append(actions)
-            store["frame_index"].append(batch["frame_index"])
-        frames = {key: torch.cat(values) for key, values in store.items()}
-        print(f"pre-processed {len(frames[ACTION])} frames in {time.perf_counter() - start:.0f} s")
-        if args.frames_cache is not None:
-            partial = args.frames_cache.with_suffix(".partial")
-            torch.save({**frames, "fingerprint": fingerprint}, partial)
-            partial.rename(args.frames_cache)
+    keys = model_input_keys(cfg.policy)
+    frames = preprocessed_frames(args, dataset, preprocessor, keys)
     episode_starts = frames.pop("frame_index") == 0
     num_frames = len(frames[ACTION])
 
