@@ -27,7 +27,7 @@ import lerobot_policy_lidea  # noqa: F401
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.policy.dense_features_step import dense_features_key
 from lerobot_lidea.policy.modeling_lidea import LideaModel
-from lerobot_lidea.policy.sparse import SparseVoxels, sparse_quantize
+from lerobot_lidea.policy.sparse import SparseVoxels
 
 PATHS = ("cloud_encoder", "scene_encoder", "readout")
 
@@ -72,12 +72,7 @@ class LocalisationProbe(nn.Module):
         if self.path == "readout":
             readout, _ = model.encode(batch, cloud, mask, centres, centres_valid)
             return self.head(readout)
-        rows, columns = mask.nonzero(as_tuple=True)
-        points = cloud[rows, columns]
-        features = points
-        if cfg.cloud_point_features == "xyzrgb":
-            features = torch.cat([points, batch[contract.POINTCLOUD_KEY][rows, columns, 3:6].float()], 1)
-        encoded = model.cloud_encoder(sparse_quantize(points, rows, cfg.voxel_size, len(cloud), features))
+        encoded = model.cloud_encoder(model.voxelize(batch, cloud, mask))
         if self.path == "scene_encoder":
             dense = batch[dense_features_key(cfg.camera)].float()
             patches = model.image_projection(dense.flatten(2).transpose(1, 2))

@@ -349,3 +349,5 @@ def test_gripper_point_spacing_defaults_to_the_voxel_size_and_thins_the_filled_g
     coarse = make_filter_and_fill_step(LideaConfig(voxel_size=0.01, gripper_point_spacing=0.03))
     assert default.gripper_point_spacing == 0.01 and coarse.gripper_point_spacing == 0.03
     assert len(coarse._template.points(0.05)) < len(default._template.points(0.05)) / 4
+    with pytest.raises(ValueError, match="`gripper_point_spacing` must be > 0 m"):
+        LideaConfig(gripper_point_spacing=0.0)

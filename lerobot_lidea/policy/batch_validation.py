@@ -47,9 +47,11 @@ def _where(batch: dict[str, Any], bad_samples: torch.Tensor) -> str:
 
 
 def _finite(key: str, value: torch.Tensor, batch: dict[str, Any]) -> None:
-    if value.is_floating_point() and not torch.isfinite(value).all():
-        bad = ~torch.isfinite(value).flatten(1).all(1)
-        raise ValueError(f"LIDEA batch key {key!r} contains NaN or inf values{_where(batch, bad)}")
+    if not value.is_floating_point():
+        return
+    finite = torch.isfinite(value).reshape(len(value), -1).all(1)
+    if not finite.all():
+        raise ValueError(f"LIDEA batch key {key!r} contains NaN or inf values{_where(batch, ~finite)}")
 
 
 def validate_batch(batch: dict[str, Any], config: LideaConfig, with_action: bool) -> int:

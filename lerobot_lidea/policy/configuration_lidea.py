@@ -213,6 +213,11 @@ class LideaConfig(PreTrainedConfig):
             )
         if not self.action_range_margin_m >= 0:
             raise ValueError(f"`action_range_margin_m` must be >= 0 m, got {self.action_range_margin_m}.")
+        if self.gripper_point_spacing is not None and not self.gripper_point_spacing > 0:
+            raise ValueError(
+                "`gripper_point_spacing` must be > 0 m or None (= voxel_size), "
+                f"got {self.gripper_point_spacing}."
+            )
         if any(s % self.patch_size for s in self.image_size):
             raise ValueError(
                 f"`image_size` {self.image_size} must be a multiple of the patch size {self.patch_size}."

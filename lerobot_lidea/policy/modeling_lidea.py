@@ -136,19 +136,24 @@ class LideaModel(nn.Module):
         centres, centres_valid = patch_centres(depth_m, K, T_base_cam, cfg.feature_grid)
         return cloud, mask, centres, centres_valid
 
+    def voxelize(self, batch: dict[str, Tensor], cloud: Tensor, mask: Tensor) -> SparseVoxels:
+        """The valid points of the (possibly moved) cloud (B, N, 3) as voxels carrying
+        ``cloud_point_features`` (the colours come from the batch's cloud)."""
+        rows, columns = mask.nonzero(as_tuple=True)
+        points = cloud[rows, columns]
+        features = None
+        if self.config.cloud_point_features == "xyzrgb":
+            colors = batch[contract.POINTCLOUD_KEY][rows, columns, 3:6].float()
+            features = torch.cat([points, colors], dim=1)
+        return sparse_quantize(points, rows, self.config.voxel_size, len(cloud), features)
+
     def encode(
         self, batch: dict[str, Tensor], cloud: Tensor, mask: Tensor, centres: Tensor, centres_valid: Tensor
     ) -> tuple[Tensor, dict[str, float]]:
         """Readout (B, hidden) from the (possibly augmented) geometry and the dense features."""
         cfg = self.config
         batch_size = len(cloud)
-        rows, columns = mask.nonzero(as_tuple=True)
-        points = cloud[rows, columns]
-        features = None
-        if cfg.cloud_point_features == "xyzrgb":
-            colors = batch[contract.POINTCLOUD_KEY][rows, columns, 3:6].float()
-            features = torch.cat([points, colors], dim=1)
-        voxels = sparse_quantize(points, rows, cfg.voxel_size, batch_size, features)
+        voxels = self.voxelize(batch, cloud, mask)
         cloud_features = self.cloud_encoder(voxels)
         dense = batch[dense_features_key(cfg.camera)].float()
         patch_features = self.image_projection(dense.flatten(2).transpose(1, 2))
