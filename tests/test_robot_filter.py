@@ -456,3 +456,38 @@ def test_mesh_dir_resolves_meshes_elsewhere(tube_urdf, tmp_path):
     rotation = Rotation.from_euler("y", 90, degrees=True).as_matrix()
     np.testing.assert_allclose(tube.T_link_shape[:3, :3], rotation, atol=1e-4)
     np.testing.assert_allclose(tube.mesh.extents, (0.18, 0.18, 0.18), atol=1e-6)  # scale 1.5 applied
+
+
+_REVOLUTE = '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/>'
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('<robot name="r"><link name="a"></robot>', "not valid XML"),
+        ("<foo/>", "the root element must be <robot>"),
+        ('<robot name="r"></robot>', "needs at least one <link>"),
+        (
+            '<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="fixed">'
+            '<parent link="a"/><child link="b"/></joint></robot>',
+            "no movable joint",
+        ),
+        (
+            f'<robot name="r"><link name="a"/><link name="b"/><joint name="j1" type="revolute">'
+            f'<parent link="a"/><child link="b"/>{_REVOLUTE}</joint><joint name="j2" type="revolute">'
+            f'<parent link="b"/><child link="a"/>{_REVOLUTE}</joint></robot>',
+            "cycle through link",
+        ),
+        (
+            f'<robot name="r"><link name="a"/><joint name="j" type="revolute"><parent link="a"/>'
+            f'<child link="ghost"/>{_REVOLUTE}</joint></robot>',
+            "refers to link 'ghost'",
+        ),
+    ],
+    ids=["bad_xml", "not_robot", "no_links", "only_fixed", "cycle", "undefined_link"],
+)
+def test_malformed_urdf_fails_with_one_error_naming_the_file(tmp_path, text, message):
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=rf"bad\.urdf: .*{message}"):
+        RobotFilter.from_urdf(path)

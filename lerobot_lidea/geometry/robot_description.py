@@ -25,6 +25,7 @@ import pytorch_kinematics as pk
 import torch
 import trimesh
 import yourdfpy
+from lxml import etree
 
 logger = logging.getLogger(__name__)
 
@@ -74,6 +75,7 @@ class RobotDescription:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"URDF file not found: {path}")
+        _check_urdf_tree(path)
         urdf = yourdfpy.URDF.load(
             str(path),
             build_scene_graph=False,
@@ -212,6 +214,51 @@ class RobotDescription:
 
 def _or(value: float | None, default: float) -> float:
     return default if value is None else float(value)
+
+
+def _check_urdf_tree(path: Path) -> None:
+    """Raise a ``ValueError`` naming ``path`` unless it is URDF XML whose joints form one tree of links with
+    at least one movable joint (yourdfpy and pytorch-kinematics fail on the others with unrelated errors)."""
+    try:
+        robot = etree.parse(str(path)).getroot()
+    except etree.XMLSyntaxError as error:
+        raise ValueError(f"{path}: not valid XML ({error})") from None
+    if robot.tag != "robot":
+        raise ValueError(f"{path}: the root element must be <robot>, got <{robot.tag}>")
+    links = [link.get("name") for link in robot.findall("link")]
+    if not links or None in links:
+        raise ValueError(f"{path}: a URDF needs at least one <link>, each with a name")
+    parent_of: dict[str, tuple[str, str]] = {}
+    movable = 0
+    for joint in robot.findall("joint"):
+        name, parent, child = joint.get("name"), joint.find("parent"), joint.find("child")
+        if name is None or parent is None or child is None:
+            raise ValueError(
+                f"{path}: every <joint> needs a name, a <parent link=...> and a <child link=...>"
+            )
+        parent_link, child_link = parent.get("link"), child.get("link")
+        for link in (parent_link, child_link):
+            if link not in links:
+                raise ValueError(f"{path}: joint '{name}' refers to link '{link}', which is not defined")
+        if child_link in parent_of:
+            raise ValueError(
+                f"{path}: link '{child_link}' is the child of two joints "
+                f"('{parent_of[child_link][1]}', '{name}')"
+            )
+        parent_of[child_link] = (parent_link, name)
+        movable += joint.get("type") != "fixed" and joint.find("mimic") is None
+    for link in links:
+        seen = {link}
+        while link in parent_of:
+            link = parent_of[link][0]
+            if link in seen:
+                raise ValueError(f"{path}: the joints form a cycle through link '{link}'")
+            seen.add(link)
+    roots = [link for link in links if link not in parent_of]
+    if len(roots) != 1:
+        raise ValueError(f"{path}: the links must form one tree, found {len(roots)} root links {roots}")
+    if not movable:
+        raise ValueError(f"{path}: the robot has no movable joint (every joint is fixed or mimic)")
 
 
 def _urdf_limits(joint: yourdfpy.Joint) -> tuple[float, float]:
