@@ -138,3 +138,33 @@ def test_stage_one_triplets_add_the_robot_image_only_to_stage_one():
     assert contract.PAIR_ROBOT_KEY not in contract.pair_features(1, height=32, width=48)
     with pytest.raises(ValueError, match="with_robot"):
         contract.pair_features(2, with_robot=True)
+
+
+def test_a_truncated_parquet_file_is_reported_by_name_not_raised(tmp_path, capsys):
+    root = tmp_path / "truncated"
+    make_demo_dataset(root)
+    data_file = sorted((root / "data").rglob("*.parquet"))[0]
+    data_file.write_bytes(data_file.read_bytes()[:200])
+    violations = validate_dataset("local/lidea_fixture", root)
+    assert [v.check for v in violations] == ["file readable"]
+    assert violations[0].key == str(data_file.relative_to(root))
+    with pytest.raises(SystemExit) as exit_info:
+        main(ValidateDatasetConfig(repo_id="local/lidea_fixture", root=str(root)))
+    assert exit_info.value.code == 1
+    assert "[file readable] data/" in capsys.readouterr().out
+
+
+def test_an_undecodable_frame_is_reported_and_the_other_frames_are_checked(tmp_path, monkeypatch):
+    root = tmp_path / "undecodable"
+    make_demo_dataset(root)
+    decode = LeRobotDataset.__getitem__
+
+    def broken_second_frame(self, index):
+        if index == 1:
+            raise OSError("image file is truncated")
+        return decode(self, index)
+
+    monkeypatch.setattr(LeRobotDataset, "__getitem__", broken_second_frame)
+    violations = validate_dataset("local/lidea_fixture", root)
+    assert [(v.check, v.episode, v.frame) for v in violations] == [("frame decodable", 0, 1)]
+    assert "image file is truncated" in violations[0].found

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 from lerobot.configs import parser
 from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -242,7 +243,16 @@ def check_image_frames(dataset: LeRobotDataset, camera: str, stride: int) -> lis
     depth_key, mask_key = contract.depth_key(camera), contract.hand_mask_key(camera)
     violations = []
     for index in tqdm(range(0, len(dataset), stride), desc="images", leave=False):
-        item = dataset[index]
+        try:
+            item = dataset[index]
+        except Exception as error:  # a corrupt image or video file: report it, check the other frames
+            row = dataset.hf_dataset.select_columns(["episode_index", "frame_index"])[index]
+            episode, frame = int(row["episode_index"]), int(row["frame_index"])
+            found = f"{type(error).__name__}: {error}"
+            violations.append(
+                Violation("frame decodable", "images", episode, frame, "decodable images", found)
+            )
+            continue
         episode, frame = int(item["episode_index"]), int(item["frame_index"])
         if depth_key in item:
             depth = item[depth_key].numpy()
@@ -286,6 +296,19 @@ def check_image_frames(dataset: LeRobotDataset, camera: str, stride: int) -> lis
     return violations
 
 
+def unreadable_data_files(root: Path) -> list[Violation]:
+    """One violation per parquet file under ``root/data`` whose footer pyarrow cannot read."""
+    violations = []
+    for path in sorted((Path(root) / "data").rglob("*.parquet")):
+        try:
+            pq.read_metadata(path)
+        except Exception as error:
+            found = f"{type(error).__name__}: {error}"
+            name = str(path.relative_to(root))
+            violations.append(Violation("file readable", name, None, None, "a readable parquet file", found))
+    return violations
+
+
 def validate_dataset(
     repo_id: str,
     root: str | Path | None = None,
@@ -305,7 +328,14 @@ def validate_dataset(
         raise FileNotFoundError(f"cannot load dataset {repo_id!r} from root={root}: {error}") from error
     stage = _dataset_kind(meta.features)
     violations = check_features(meta.features, _expected_features(meta.features, camera, stage))
-    dataset = LeRobotDataset(repo_id, root=root)
+    unreadable = unreadable_data_files(meta.root)
+    if unreadable:  # the frame checks need every data file
+        return violations + unreadable
+    try:
+        dataset = LeRobotDataset(repo_id, root=root)
+    except Exception as error:
+        found = f"{type(error).__name__}: {error}"
+        return [*violations, Violation("dataset loadable", "data", None, None, "a loadable dataset", found)]
     violations += check_numeric_frames(dataset, camera, stage)
     if check_images and stage is None:
         violations += check_image_frames(dataset, camera, image_stride)
