@@ -123,12 +123,13 @@ DEXYCB_CALIBRATION_ID = "20200702_151821"
 def write_dexycb(
     root: Path,
     num_frames: int = 7,
-    missing_hand_frames: tuple[int, ...] = (3,),
-    apertures: tuple[float, ...] = (0.004, 0.03, 0.02, 0.05, 0.06, 0.04, 0.12),
+    missing_hand_frames: tuple[int, ...] = (0,),
+    apertures: tuple[float, ...] = (0.05, 0.03, 0.02, 0.004, 0.06, 0.04, 0.12),
     depth_units_per_metre: float = 1000.0,
     num_sequences: int = 1,
 ) -> Truth:
-    """DexYCB layout, 640x480, 30 fps: kept frames at the default 10 fps are 0, 3, 6 (frame 3 has no hand)."""
+    """DexYCB layout, 640x480, 30 fps: kept frames at the default 10 fps are 0, 3, 6 (frame 0 has
+    no hand yet: the kept frames 3 and 6 are one continuous episode)."""
     width, height = 640, 480
     truth = Truth(image_size=(height, width))
     calibration = root / "calibration"
@@ -183,7 +184,8 @@ def write_dexycb(
                 write_rgb(camera_dir / f"color_{frame:06d}.jpg", render_rgb(width, height, keypoints_cam, K))
                 depth = np.full((height, width), np.median(keypoints_cam[:, 2]) * depth_units_per_metre)
                 cv2.imwrite(
-                    str(camera_dir / f"aligned_depth_to_color_{frame:06d}.png"), depth.astype(np.uint16)
+                    str(camera_dir / f"aligned_depth_to_color_{frame:06d}.png"),
+                    np.round(depth).astype(np.uint16),
                 )
                 seg = np.zeros((height, width), dtype=np.uint8)
                 seg[hand_box_mask(keypoints_cam, K, width, height)] = 255

@@ -40,7 +40,7 @@ def test_native_size_values(dexycb):
     assert_contract_valid(root, REPO)
     [episode] = read_episodes(root, REPO)
     key = next(k for k in truth.keypoints_cam if k.endswith(DEXYCB_SERIALS[0]))
-    expected = np.stack(truth.keypoints_cam[key])  # frames 0 and 6 (frame 3 has no hand)
+    expected = np.stack(truth.keypoints_cam[key])  # frames 3 and 6 (frame 0 has no hand)
     keypoints = episode[contract.HAND_KEYPOINTS_KEY].reshape(-1, 21, 3)
     np.testing.assert_allclose(keypoints, expected, atol=1e-6)  # camera frame, metres
     K = episode[contract.intrinsics_key()][0].reshape(3, 3)
@@ -70,8 +70,9 @@ def test_native_size_values(dexycb):
     np.testing.assert_array_equal(episode[contract.JOINTS_KEY], 0.0)
     summary = json.loads((root / "meta" / "lidea_conversion.json").read_text())
     [missing] = summary["skipped"]
-    assert missing["frame"] == "000003" and missing["field"] == "joint_3d"
-    assert missing["path"].endswith("labels_000003.npz")
+    assert missing["frame"] == "000000" and missing["field"] == "joint_3d"
+    assert missing["path"].endswith("labels_000000.npz")
+    np.testing.assert_allclose(episode["timestamp"], [0.0, 0.1], atol=1e-6)
 
 
 def test_resized_world_frame(dexycb):
@@ -106,28 +107,28 @@ def test_bad_inputs_are_named_and_skipped(tmp_path, capsys):
     labels = dict(np.load(seq_a / cam0 / "labels_000006.npz"))
     labels["joint_3d"][0, 5, 1] = np.nan
     np.savez(seq_a / cam0 / "labels_000006.npz", **labels)
-    cv2.imwrite(str(seq_a / cam1 / "color_000000.jpg"), np.zeros((240, 320, 3), np.uint8))
+    cv2.imwrite(str(seq_a / cam1 / "color_000003.jpg"), np.zeros((240, 320, 3), np.uint8))
     (seq_a / cam1 / "labels_000006.npz").write_bytes(b"truncated")
     for depth_path in (seq_b / cam0).glob("aligned_depth_to_color_*.png"):  # depth written at 0.25 mm units
         depth = cv2.imread(str(depth_path), cv2.IMREAD_UNCHANGED)
         cv2.imwrite(str(depth_path), depth * 4)
-    (seq_b / cam1 / "color_000000.jpg").unlink()
+    (seq_b / cam1 / "color_000003.jpg").unlink()
     (seq_b / "999999999999").mkdir()  # a camera folder meta.yml does not list
     root = tmp_path / "out"
     convert(src, root, "--image_height=48", "--image_width=64", "--min_frames=1")
     report = capsys.readouterr().out
     expected = [
         (f"{cam0}/labels_000006.npz", "joint_3d: contains NaN"),
-        (f"{cam1}/color_000000.jpg", "rgb: image size (H, W) = (240, 320) differs from the calibrated size"),
+        (f"{cam1}/color_000003.jpg", "rgb: image size (H, W) = (240, 320) differs from the calibrated size"),
         (f"{cam1}/labels_000006.npz", "labels: unreadable .npz"),
-        (f"{cam0}/aligned_depth_to_color_000000.png", "depth scale: depth at the hand keypoints is 4"),
-        (f"{cam1}/color_000000.jpg", "rgb: file is missing"),
+        (f"{cam0}/aligned_depth_to_color_000003.png", "depth scale: depth at the hand keypoints is 4"),
+        (f"{cam1}/color_000003.jpg", "rgb: file is missing"),
         ("meta.yml", "serials: unknown camera id 999999999999"),
     ]
     for path, message in expected:
         assert any(path in line and message in line for line in report.splitlines()), (path, message, report)
     episodes = read_episodes(root, REPO)
-    assert [len(e["frame_index"]) for e in episodes] == [1, 1]  # seq A cam 0 frame 0, seq B cam 1 frame 6
+    assert [len(e["frame_index"]) for e in episodes] == [1, 1]  # seq A cam 0 frame 3, seq B cam 1 frame 6
     assert_contract_valid(root, REPO)
 
 
@@ -135,7 +136,7 @@ def test_strict_stops_at_first_bad_input(tmp_path):
     src = tmp_path / "src"
     write_dexycb(src)
     root = tmp_path / "out"
-    with pytest.raises(SystemExit, match=r"labels_000003\.npz: joint_3d: no hand annotated"):
+    with pytest.raises(SystemExit, match=r"labels_000000\.npz: joint_3d: no hand annotated"):
         convert(src, root, "--image_height=48", "--image_width=64", "--strict=true")
     assert not root.exists()
 
@@ -145,3 +146,15 @@ def test_unknown_camera_option(tmp_path):
     write_dexycb(src, num_frames=1)
     with pytest.raises(SystemExit, match=r"cameras: unknown camera ids \['nope'\]"):
         convert(src, tmp_path / "out", "--cameras=[nope]")
+
+
+def test_a_skipped_frame_inside_a_sequence_splits_the_episode_instead_of_shifting_timestamps(tmp_path):
+    src = tmp_path / "src"
+    write_dexycb(src, num_frames=10, missing_hand_frames=(3,), apertures=(0.05,) * 10)  # kept: 0, 3, 6, 9
+    root = tmp_path / "out"
+    convert(src, root, "--image_height=48", "--image_width=64", f"--cameras=[{DEXYCB_SERIALS[0]}]")
+    [episode] = read_episodes(root, REPO)  # frames 6 and 9; frame 0 alone is shorter than --min_frames
+    np.testing.assert_allclose(episode["timestamp"], [0.0, 0.1], atol=1e-6)
+    summary = json.loads((root / "meta" / "lidea_conversion.json").read_text())
+    reasons = [item.get("reason", "") for item in summary["skipped"]]
+    assert any("continuous part of 1 frame(s)" in reason for reason in reasons), summary

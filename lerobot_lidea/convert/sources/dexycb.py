@@ -156,6 +156,7 @@ class DexYCBSource(Source):
                     K=K,
                     T_base_cam=T_base_cam,
                     frame_id=frame_id,
+                    frame_number=index // self.frame_stride,
                     sources={
                         "rgb": str(color_path),
                         "depth_m": str(depth_path),

@@ -142,6 +142,7 @@ class RobotRecordingSource(Source):
                     K=np.asarray(K).reshape(3, 3),
                     T_base_cam=np.asarray(T_base_cam).reshape(4, 4),
                     frame_id=frame_id,
+                    frame_number=offset // self.frame_stride,
                     sources={
                         "rgb": info_path,
                         "K": calibration_path or info_path,

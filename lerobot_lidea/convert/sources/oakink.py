@@ -97,7 +97,7 @@ class OakInkSource(Source):
         self, src: Path, sequence: str, subject: int, cam_id: int, frames: list[int]
     ) -> Iterator[FrameRecord | BadInputError]:
         anno = src / "image" / "anno"
-        for frame in frames:
+        for frame_number, frame in enumerate(frames):
             info = "__".join(str(x) for x in (sequence, subject, frame, cam_id)).replace("/", "__")
             image_path = (
                 src / "image" / "stream_release_v2" / sequence / f"{CAMERA_NAMES[cam_id]}_{frame}.png"
@@ -123,6 +123,7 @@ class OakInkSource(Source):
                     K=K,
                     T_base_cam=T_base_cam,
                     frame_id=str(frame),
+                    frame_number=frame_number,
                     sources={
                         "rgb": str(image_path),
                         "keypoints_base": str(joints_path),

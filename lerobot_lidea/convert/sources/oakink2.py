@@ -144,7 +144,7 @@ class OakInk2Source(Source):
         anno_path: Path,
     ) -> Iterator[FrameRecord | BadInputError]:
         prefix = "rh" if self.config.hand_side == "right" else "lh"
-        for frame_id in frame_ids:
+        for frame_number, frame_id in enumerate(frame_ids):
             try:
                 K = to_numpy(
                     require_key(intrinsics, frame_id, anno_path, f"cam_intr[{frame_id}]", Scope.FRAME),
@@ -187,6 +187,7 @@ class OakInk2Source(Source):
                     K=K,
                     T_base_cam=T_base_cam,
                     frame_id=str(frame_id),
+                    frame_number=frame_number,
                     sources={
                         "rgb": str(image_path),
                         "keypoints_base": str(anno_path),

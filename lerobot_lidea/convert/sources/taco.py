@@ -251,6 +251,7 @@ class TacoSource(Source):
                 K=K,
                 T_base_cam=T_base_cam,
                 frame_id=key,
+                frame_number=index // self.frame_stride,
                 sources={
                     "rgb": str(rgb_path),
                     "depth_m": str(depth_path),
