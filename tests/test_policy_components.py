@@ -126,6 +126,41 @@ def test_readout_transformer_matches_rise2_full_masked_cross_attention():
     torch.testing.assert_close(transformer(tokens_changed, positions, padding), readout)
 
 
+def test_readout_value_positions_put_the_position_codes_in_the_values():
+    torch.manual_seed(0)
+    with_positions = ReadoutTransformer(16, 2, 2, 32, 0.0, value_positions=True).eval()
+    plain = ReadoutTransformer(16, 2, 2, 32, 0.0).eval()
+    plain.load_state_dict(with_positions.state_dict())
+    tokens, positions = torch.randn(2, 5, 16), torch.randn(2, 5, 16)
+    padding = torch.tensor([[False] * 5, [False, False, False, True, True]])
+    # keys tokens + positions either way; values tokens + positions only with value_positions
+    expected = plain(tokens + positions, torch.zeros_like(positions), padding)
+    torch.testing.assert_close(with_positions(tokens, positions, padding), expected, atol=1e-6, rtol=0)
+    assert (plain(tokens, positions, padding) - expected).abs().max() > 1e-3
+
+
+def test_token_centroids_are_the_mean_voxel_centre_of_each_token_cell():
+    from lerobot_lidea.policy.modeling_lidea import token_centroids
+    from lerobot_lidea.policy.sparse import scene_encoder, sparse_quantize
+
+    generator = torch.Generator().manual_seed(0)
+    points = torch.rand(400, 3, generator=generator) * 0.5 - 0.25
+    batch_index = torch.randint(0, 3, (400,), generator=generator)
+    voxels = sparse_quantize(points, batch_index, 0.01, 3)
+    encoder = scene_encoder(3, 8, (8, 8), (4, 2))
+    scene = encoder(voxels)
+    centroids = token_centroids(voxels, scene)
+    cells: dict[tuple[int, ...], list[torch.Tensor]] = {}
+    for row in voxels.coords:
+        cell = (int(row[0]), *[int(c) // scene.stride * scene.stride for c in row[1:]])
+        cells.setdefault(cell, []).append(row[1:].float() + 0.5)
+    assert len(cells) == len(scene.coords)
+    for coords, centroid in zip(scene.coords, centroids, strict=True):
+        expected = torch.stack(cells[tuple(int(c) for c in coords)]).mean(0)
+        torch.testing.assert_close(centroid, expected)
+        assert (centroid >= coords[1:]).all() and (centroid < coords[1:] + scene.stride).all()
+
+
 def _tiny_encoder(seed: int) -> DenseImageEncoder:
     config = {**TINY_VIT, "num_register_tokens": 4, "patch_size": 16}
     return DenseImageEncoder(build_dinov3("random-init", config, seed=seed), image_size=(32, 48))

@@ -318,10 +318,13 @@ def _translated(batch: dict, offset: torch.Tensor) -> dict:
     return moved
 
 
-@pytest.mark.parametrize("tcp_centred", [True, False])
-def test_tcp_centred_policy_moves_its_chunk_with_a_translated_scene(prepared, tcp_centred):
+@pytest.mark.parametrize(
+    ("tcp_centred", "located_tokens"), [(True, False), (True, True), (False, False), (False, True)]
+)
+def test_tcp_centred_policy_moves_its_chunk_with_a_translated_scene(prepared, tcp_centred, located_tokens):
     symmetric = {"action_xyz_min": (-0.6,) * 3, "action_xyz_max": (0.6,) * 3} if tcp_centred else {}
-    policy = prepared.policy(tcp_centred=tcp_centred, state_condition=True, **symmetric).eval()
+    located = {"token_positions": "centroid", "readout_value_positions": True} if located_tokens else {}
+    policy = prepared.policy(tcp_centred=tcp_centred, state_condition=True, **symmetric, **located).eval()
     offset = torch.tensor([0.25, -0.125, 0.0625])
     generator = torch.Generator().manual_seed(3)
     noise = torch.randn(3, policy.config.chunk_size, contract.STATE_DIM, generator=generator)
@@ -351,3 +354,8 @@ def test_gripper_point_spacing_defaults_to_the_voxel_size_and_thins_the_filled_g
     assert len(coarse._template.points(0.05)) < len(default._template.points(0.05)) / 4
     with pytest.raises(ValueError, match="`gripper_point_spacing` must be > 0 m"):
         LideaConfig(gripper_point_spacing=0.0)
+
+
+def test_unknown_token_positions_are_rejected_by_name():
+    with pytest.raises(ValueError, match="`token_positions` must be one of"):
+        LideaConfig(token_positions="corner")

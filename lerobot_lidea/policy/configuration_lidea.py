@@ -40,6 +40,7 @@ RISE2_ACTION_XYZ_MAX = (1.5, 1.0, 1.2)
 DINOV3_PATCH_SIZE = 16
 ENSEMBLE_MODES = ("new", "old", "avg", "act", "hato")
 CLOUD_POINT_CHANNELS = {"xyz": 3, "xyzrgb": 6}  # `cloud_point_features` → the cloud encoder's input width
+TOKEN_POSITIONS = ("lattice", "centroid")
 
 
 def _random_vision_config() -> dict:
@@ -135,7 +136,14 @@ class LideaConfig(PreTrainedConfig):
     # = 16 cm at 5 mm).
     scene_encoder_strides: tuple[int, ...] = (4, 2, 2, 2)
 
+    # Where a token sits for its position code: "lattice" (RISE-2: the corner of its token cell) or "centroid"
+    # (the mean of its voxels, so a token cell's content is located below the cell size).
+    token_positions: str = "lattice"
+
     # Readout transformer.
+    # Add the tokens' position codes to the attention values too (RISE-2 adds them to the keys only, so the
+    # readout learns *which* token matters but not *where* it is, other than through the features).
+    readout_value_positions: bool = False
     hidden_dim: int = 512
     max_num_tokens: int = 150
     num_heads: int = 8
@@ -227,6 +235,10 @@ class LideaConfig(PreTrainedConfig):
         if self.depth_unit not in ("mm", "m"):
             raise ValueError(
                 f"`depth_unit` must be 'mm' or 'm' (LeRobot's depth_output_unit), got {self.depth_unit!r}."
+            )
+        if self.token_positions not in TOKEN_POSITIONS:
+            raise ValueError(
+                f"`token_positions` must be one of {TOKEN_POSITIONS}, got {self.token_positions!r}."
             )
         if self.cloud_point_features not in CLOUD_POINT_CHANNELS:
             raise ValueError(

@@ -66,10 +66,25 @@ def mixing_weights(embodiment: Tensor, human_ratio: float | None) -> Tensor:
     return weights
 
 
+def token_centroids(voxels: SparseVoxels, scene: SparseVoxels) -> Tensor:
+    """(T, 3) mean voxel-centre coordinate (base-voxel units) of each ``scene`` token's cell, from the
+    stride-1 ``voxels`` the scene was encoded from (strided cells are floor cells, so ``scene.coords`` are the
+    unique cells of ``voxels`` at ``scene.stride`` in the same sorted order)."""
+    cells, cell_of_voxel, _ = voxels.strided_coords(scene.stride)
+    if not torch.equal(cells, scene.coords):
+        raise RuntimeError("scene tokens are not the strided cells of the voxels they were encoded from")
+    centres = voxels.coords[:, 1:].to(voxels.feats.dtype) + 0.5
+    sums = centres.new_zeros(len(cells), 3).index_add_(0, cell_of_voxel, centres)
+    counts = torch.bincount(cell_of_voxel, minlength=len(cells)).clamp_min(1)
+    return sums / counts[:, None]
+
+
 def batch_tokens(
-    scene: SparseVoxels, max_tokens: int, encoding: SparsePositionalEncoding
+    scene: SparseVoxels, max_tokens: int, encoding: SparsePositionalEncoding, positions: Tensor | None = None
 ) -> tuple[Tensor, Tensor, Tensor]:
-    """First ``max_tokens`` voxels per sample (lattice order) → tokens, position codes (B, T, d), pad mask."""
+    """First ``max_tokens`` voxels per sample (lattice order) → tokens, position codes (B, T, d), pad mask.
+
+    ``positions`` (N, 3) base-voxel units, one per scene voxel; None = the voxels' lattice coordinates."""
     batch_index = scene.batch_index
     counts = torch.bincount(batch_index, minlength=scene.batch_size)
     num_tokens = max(1, min(max_tokens, int(counts.max()) if len(counts) else 0))
@@ -80,12 +95,12 @@ def batch_tokens(
     rows, slots = batch_index[keep], rank[keep]
     dim = scene.feats.shape[1]
     tokens = scene.feats.new_zeros(scene.batch_size, num_tokens, dim)
-    positions = scene.feats.new_zeros(scene.batch_size, num_tokens, dim)
+    codes = scene.feats.new_zeros(scene.batch_size, num_tokens, dim)
     padding = torch.ones(scene.batch_size, num_tokens, dtype=torch.bool, device=batch_index.device)
     tokens[rows, slots] = scene.feats[keep]
-    positions[rows, slots] = encoding(scene.coords[keep, 1:])
+    codes[rows, slots] = encoding(scene.coords[:, 1:] if positions is None else positions)[keep]
     padding[rows, slots] = False
-    return tokens, positions, padding
+    return tokens, codes, padding
 
 
 def shift_positions(tcp: Tensor, offset: Tensor) -> Tensor:
@@ -117,7 +132,12 @@ class LideaModel(nn.Module):
         )
         self.position_encoding = SparsePositionalEncoding(config.hidden_dim)
         self.transformer = ReadoutTransformer(
-            config.hidden_dim, config.num_heads, config.num_layers, config.dim_feedforward, config.dropout
+            config.hidden_dim,
+            config.num_heads,
+            config.num_layers,
+            config.dim_feedforward,
+            config.dropout,
+            config.readout_value_positions,
         )
         state_dim = contract.STATE_DIM if config.state_condition else 0
         self.head = DiffusionActionHead(config, cond_dim=config.hidden_dim + state_dim)
@@ -159,7 +179,10 @@ class LideaModel(nn.Module):
         patch_features = self.image_projection(dense.flatten(2).transpose(1, 2))
         fused = self.aligner(cloud_features, patch_features, centres / cfg.voxel_size, centres_valid)
         scene = self.scene_encoder(fused)
-        tokens, positions, padding = batch_tokens(scene, cfg.max_num_tokens, self.position_encoding)
+        centroids = token_centroids(voxels, scene) if cfg.token_positions == "centroid" else None
+        tokens, positions, padding = batch_tokens(
+            scene, cfg.max_num_tokens, self.position_encoding, centroids
+        )
         stats = {
             "voxels_per_sample": len(voxels.coords) / batch_size,
             "tokens_per_sample": float((~padding).sum()) / batch_size,

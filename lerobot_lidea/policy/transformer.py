@@ -4,7 +4,8 @@ RISE-2 appends a zero readout token to the tokens and runs post-norm, cross-atte
 (keys = tokens + position encoding, values = tokens) stays fixed at the layer-0 tokens; a mask lets the
 readout attend everything and the tokens only each other, and the output is the readout row. Since the memory
 never changes, the token rows cannot influence the readout: this module computes the readout row alone, which
-gives the same output at a fraction of the cost.
+gives the same output at a fraction of the cost. With ``value_positions`` the token values carry their
+position codes too, so the readout says where the tokens it attends to are.
 """
 
 from __future__ import annotations
@@ -34,8 +35,17 @@ class ReadoutCrossAttentionLayer(nn.Module):
 
 
 class ReadoutTransformer(nn.Module):
-    def __init__(self, dim: int, num_heads: int, num_layers: int, dim_feedforward: int, dropout: float):
+    def __init__(
+        self,
+        dim: int,
+        num_heads: int,
+        num_layers: int,
+        dim_feedforward: int,
+        dropout: float,
+        value_positions: bool = False,
+    ):
         super().__init__()
+        self.value_positions = value_positions
         self.readout_position = nn.Embedding(1, dim)
         self.layers = nn.ModuleList(
             ReadoutCrossAttentionLayer(dim, num_heads, dim_feedforward, dropout) for _ in range(num_layers)
@@ -51,6 +61,8 @@ class ReadoutTransformer(nn.Module):
         readout = tokens.new_zeros(batch_size, 1, dim)
         values = torch.cat([tokens, readout], dim=1)
         keys = values + torch.cat([positions, self.readout_position.weight.expand(batch_size, 1, dim)], dim=1)
+        if self.value_positions:
+            values = torch.cat([tokens + positions, readout], dim=1)
         mask = torch.cat([padding_mask, padding_mask.new_zeros(batch_size, 1)], dim=1)
         query = readout
         for layer in self.layers:
