@@ -45,3 +45,26 @@ def test_cli_overrides_reach_nested_fields():
     assert (
         draccus.parse(DistillConfig, config_path=CONFIGS / "distill_tiny.yaml", args=["--stage=2"]).stage == 2
     )
+
+
+@pytest.mark.parametrize(
+    ("flag", "message"),
+    [
+        ("--crops.color_jitter_prob=1.5", "--crops.color_jitter_prob must be in [0, 1]"),
+        ("--crops.local_size=0", "--crops.local_size must be >= 1"),
+        ("--crops.hue=0.7", "--crops.hue must be in [0, 0.5]"),
+        ("--crops.local_scale=[0.5,0.1]", "--crops.local_scale must be (low, high)"),
+        ("--loss.teacher_temp=0", "--loss.teacher_temp must be > 0"),
+        ("--loss.mask_probability=nan", "--loss.mask_probability must be finite"),
+        ("--head.teacher_momentum=1.2", "--head.teacher_momentum must be in [0, 1]"),
+        ("--head.n_prototypes=0", "--head.n_prototypes must be >= 1"),
+        ("--optim.betas=[0.9,1.0]", "--optim.betas must be in [0, 1)"),
+        ("--optim.layer_decay=0", "--optim.layer_decay must be in (0, 1]"),
+        ("--lr=-1e-4", "--lr must be > 0"),
+        ("--save_freq=0", "--save_freq must be >= 1"),
+    ],
+)
+def test_out_of_range_numeric_options_are_rejected_by_name(flag, message):
+    with pytest.raises(ParsingError) as error:
+        draccus.parse(DistillConfig, config_path=CONFIGS / "distill_tiny.yaml", args=[flag])
+    assert message in str(error.value.__cause__)

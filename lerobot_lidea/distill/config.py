@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from lerobot_lidea.utils.flags import check_fraction, check_min, check_positive
+
 HeadMode = Literal["warmup", "feature"]
 
 
@@ -56,6 +58,27 @@ class CropsConfig:
     blur_prob: tuple[float, float, float] = (1.0, 0.1, 0.5)
     solarize_prob: float = 0.2  # second global crop only
 
+    def __post_init__(self) -> None:
+        for name in ("global_size", "local_size", "n_global"):
+            check_min(getattr(self, name), f"--crops.{name}", 1)
+        check_min(self.n_local, "--crops.n_local", 0)
+        for side in self.teacher_size:
+            check_min(side, "--crops.teacher_size", 1)
+        for name in ("roi_prob", "color_jitter_prob", "grayscale_prob", "solarize_prob", "roi_jitter"):
+            check_fraction(getattr(self, name), f"--crops.{name}")
+        for probability in self.blur_prob:
+            check_fraction(probability, "--crops.blur_prob")
+        for name in ("roi_margin", "brightness", "contrast", "saturation"):
+            check_min(getattr(self, name), f"--crops.{name}", 0, integer=False)
+        if not 0.0 <= self.hue <= 0.5:
+            raise ValueError(f"--crops.hue must be in [0, 0.5], got {self.hue!r}")
+        for name in ("global_scale", "local_scale", "aspect_ratio"):
+            low, high = getattr(self, name)
+            if not 0 < check_positive(low, f"--crops.{name}") <= high:
+                raise ValueError(
+                    f"--crops.{name} must be (low, high) with 0 < low <= high, got {(low, high)}"
+                )
+
 
 @dataclass
 class LossConfig:
@@ -74,6 +97,18 @@ class LossConfig:
     mask_ratio: tuple[float, float] = (0.1, 0.5)
     mask_min_patches: int = 4
 
+    def __post_init__(self) -> None:
+        for name in ("dino_weight", "ibot_weight", "koleo_weight"):
+            check_min(getattr(self, name), f"--loss.{name}", 0, integer=False)
+        for name in ("student_temp", "teacher_temp", "warmup_teacher_temp"):
+            check_positive(getattr(self, name), f"--loss.{name}")
+        check_min(self.sinkhorn_iterations, "--loss.sinkhorn_iterations", 0)
+        check_min(self.mask_min_patches, "--loss.mask_min_patches", 0)
+        check_fraction(self.mask_probability, "--loss.mask_probability")
+        low, high = (check_fraction(ratio, "--loss.mask_ratio") for ratio in self.mask_ratio)
+        if low > high:
+            raise ValueError(f"--loss.mask_ratio must be (low, high) with low <= high, got {self.mask_ratio}")
+
 
 @dataclass
 class HeadConfig:
@@ -89,6 +124,12 @@ class HeadConfig:
     # EMA momentum of the teacher heads, cosine-increased to 1 over the warm-up.
     teacher_momentum: float = 0.994
 
+    def __post_init__(self) -> None:
+        for name in ("n_prototypes", "ibot_n_prototypes", "bottleneck_dim", "hidden_dim", "n_layers"):
+            check_min(getattr(self, name), f"--head.{name}", 1)
+        check_min(self.warmup_steps, "--head.warmup_steps", 0)
+        check_fraction(self.teacher_momentum, "--head.teacher_momentum")
+
 
 @dataclass
 class OptimConfig:
@@ -102,6 +143,17 @@ class OptimConfig:
     layer_decay: float = 0.9
     patch_embed_lr_mult: float = 0.2
     grad_clip: float = 3.0  # max grad norm, applied to the backbone and each head separately
+
+    def __post_init__(self) -> None:
+        check_positive(self.head_lr, "--optim.head_lr")
+        check_fraction(self.min_lr_ratio, "--optim.min_lr_ratio")
+        check_min(self.lr_warmup_steps, "--optim.lr_warmup_steps", 0)
+        for name in ("weight_decay", "patch_embed_lr_mult", "grad_clip"):
+            check_min(getattr(self, name), f"--optim.{name}", 0, integer=False)
+        for beta in self.betas:
+            check_fraction(beta, "--optim.betas", below_one=True)
+        if check_fraction(self.layer_decay, "--optim.layer_decay") == 0.0:
+            raise ValueError(f"--optim.layer_decay must be in (0, 1], got {self.layer_decay!r}")
 
 
 @dataclass
@@ -142,6 +194,11 @@ class DistillConfig:
     wandb: WandbConfig = field(default_factory=WandbConfig)
 
     def __post_init__(self) -> None:
+        check_positive(self.lr, "--lr")
+        check_min(self.num_workers, "--num_workers", 0)
+        check_min(self.log_freq, "--log_freq", 1)
+        check_min(self.save_freq, "--save_freq", 1)
+        check_positive(self.student_pos_embed_rescale, "--student_pos_embed_rescale", optional=True)
         if self.stage not in (1, 2):
             raise ValueError(f"--stage must be 1 or 2, got {self.stage!r}")
         if self.stage == 2 and self.crops.roi_prob > 0 and self.crops.n_local > 0:

@@ -40,6 +40,14 @@ def check_positive(value: object, flag: str, *, integer: bool = False, optional:
     return value
 
 
+def check_fraction(value: object, flag: str, *, below_one: bool = False):
+    """A finite ``value`` in [0, 1] (in [0, 1) with ``below_one``)."""
+    number = _number(value, flag, integer=False)
+    if not 0.0 <= number <= 1.0 or (below_one and number == 1.0):
+        raise ValueError(f"{flag} must be in [0, {'1)' if below_one else '1]'}, got {value!r}")
+    return value
+
+
 def check_minimums(config: object, minimums: Mapping[str, float], optional: tuple[str, ...] = ()) -> None:
     """``check_min`` of every integer field ``name`` of ``config`` against ``minimums[name]`` (flag
     ``--name``); the names in ``optional`` may be None."""
