@@ -2,10 +2,12 @@
 #   lerobot-train --config_path=configs/lidea_sim.yaml --dataset.repo_id=local/stack50 --dataset.root=<dataset>
 #   lerobot-eval --policy.path=<out>/checkpoints/last/pretrained_model --env.type=lidea_tabletop \
 #     --env.task=stack --env.observation_width=128 --env.observation_height=96
-# The tiny preset's network with the choices measured in docs/policy.md ("What makes it learn"): x0
-# ("sample") prediction, the action range fitted to the data, the TCP state in the head's condition, 1 cm
-# voxels above the table top and a light augmentation. Any other flag overrides a value here.
-steps: 6000
+# The tiny preset's network with the choices measured in docs/policy.md ("What makes it learn", "Third round",
+# "Fourth round"): x0 ("sample") prediction, the action range fitted to the data, the TCP state in the head's
+# condition, 1 cm voxels above the table top, 8 cm tokens located at their
+# voxels' centroid with their position codes in the readout's values, and RISE-2-strength translation
+# augmentation. Any other flag overrides a value here.
+steps: 9000
 batch_size: 16
 num_workers: 1
 # Image datasets (no video decoding) are fork-safe; forked workers also inherit the plugin's backport of
@@ -13,7 +15,7 @@ num_workers: 1
 dataloader_multiprocessing_context: fork
 seed: 1000
 log_freq: 100
-save_freq: 1000
+save_freq: 3000
 wandb:
   enable: false
 policy:
@@ -39,11 +41,17 @@ policy:
   # policy unable to tell the blue block from the yellow one (docs/policy.md).
   cloud_point_features: xyzrgb
   max_points: 3000
+  # A 3 cm gripper sampling: at 1 cm the filled gripper was 581 of a frame's ~676 points.
+  gripper_point_spacing: 0.03
   cloud_stem_channels: 16
   cloud_encoder_planes: [16, 16, 32, 32]
   cloud_feature_dim: 32
   aligner_mlp_channels: [64, 64]
   scene_encoder_planes: [64, 64, 64, 64]
+  # 8 cm token cells (RISE-2's strides give 32 cm at 1 cm voxels: 7.6 tokens over the task area).
+  scene_encoder_strides: [4, 2, 1, 1]
+  token_positions: centroid
+  readout_value_positions: true
   hidden_dim: 64
   max_num_tokens: 64
   num_heads: 4
@@ -53,8 +61,9 @@ policy:
   diffusion_step_embed_dim: 32
   prediction_type: sample
   state_condition: true
+  # Not TCP-centred: relative to the TCP, the translation augmentation below is a no-op (docs/policy.md).
   action_range_margin_m: 0.02
-  augment_translation_m: 0.03
-  augment_rotation_deg: 5.0
+  augment_translation_m: 0.2
+  augment_rotation_deg: 10.0
   optimizer_lr: 1.0e-3
   scheduler_warmup_steps: 200
