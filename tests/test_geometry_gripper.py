@@ -109,8 +109,10 @@ def test_fit_clamps_the_opening_and_uses_the_wrist_option():
     keypoints = _synthetic_hand(T, 0.085, rng, noise=0.0)
     keypoints[8] += (keypoints[8] - keypoints[4]) * 0.5  # fingers spread wider than the stroke
     assert fit_gripper_to_hand(keypoints)[1] == 0.085
+    keypoints[0] += 0.015 * T[:3, 0]  # the wrist off the -z axis across the pinch (x)
     T_wrist, _ = fit_gripper_to_hand(keypoints, approach_from="wrist")
-    # The wrist sits slightly off the -z axis: the approach differs a little from the MCP fit.
+    # The approach differs a little from the MCP fit (an offset *along* the pinch (y) would not matter here:
+    # with the tips this far apart the closing axis is the tip line, and the approach is orthogonalised).
     T_mcp, _ = fit_gripper_to_hand(keypoints)
     np.testing.assert_allclose(T_wrist[:3, 3], T_mcp[:3, 3])
     assert 1 < np.degrees(np.arccos(T_wrist[:3, 2] @ T_mcp[:3, 2])) < 10
@@ -166,3 +168,32 @@ def test_sequence_smoothing_reduces_jitter_and_carries_missing_frames_forward():
     assert filled_s[10] == filled_s[9]
     with pytest.raises(ValueError, match="all 60 frames are missing"):
         fit_gripper_to_hand_sequence(np.full_like(keypoints, np.nan))
+
+
+def _mano_like_hand(T_tcp: np.ndarray, tip_distance: float, knuckle_offset: float) -> np.ndarray:
+    """A hand whose index/middle knuckles sit ``knuckle_offset`` towards the index tip along the pinch (real
+    hands: the knuckles are on the index side, not centred between thumb and index)."""
+    local = np.zeros((21, 3)) + [0.0, 0.0, -0.05]
+    local[8] = [0.0, tip_distance / 2, 0.0]  # index tip
+    local[4] = [0.0, -tip_distance / 2, 0.0]  # thumb tip
+    local[5] = [0.01, 0.02 + knuckle_offset, -0.09]  # index MCP
+    local[9] = [-0.01, -0.02 + knuckle_offset, -0.09]  # middle MCP
+    local[0] = [0.0, knuckle_offset, -0.17]  # wrist
+    return local @ T_tcp[:3, :3].T + T_tcp[:3, 3]
+
+
+@pytest.mark.parametrize("tip_distance", [0.01, 0.02, 0.03, 0.045, 0.06, 0.075, 0.09])
+def test_fitted_pads_land_on_the_fingertips_of_hands_with_offset_knuckles(tip_distance):
+    rng = np.random.default_rng(int(tip_distance * 1000))
+    T = _random_pose(rng)
+    keypoints = _mano_like_hand(T, tip_distance, knuckle_offset=tip_distance / 2)
+    T_fit, opening = fit_gripper_to_hand(keypoints)
+    pads = GripperTemplate().pad_centers(opening) @ T_fit[:3, :3].T + T_fit[:3, 3]  # left, right
+    error = np.linalg.norm(pads - keypoints[[8, 4]], axis=1).max()
+    clamped = np.clip(tip_distance - 0.008, 0.0, 0.085) != tip_distance - 0.008
+    assert error < (0.005 if not clamped else 0.005 + tip_distance / 2)
+    if tip_distance >= 0.06 and not clamped:  # the closing axis is the tip line: the pads are on the tips
+        assert error < 1e-9
+    # the approach stays orthogonal to the closing axis and close to the knuckles' direction
+    np.testing.assert_allclose(T_fit[:3, :3] @ T_fit[:3, :3].T, np.eye(3), atol=1e-12)
+    assert np.degrees(np.arccos(T_fit[:3, 2] @ T[:3, 2])) < 30

@@ -1,8 +1,12 @@
 """Fit the virtual gripper (TCP pose + opening) to 21 hand keypoints (OpenPose order, metres).
 
-Orientation from the hand (Gram-Schmidt): approach z = from the knuckles (mean of the index/middle MCPs 5
-and 9, or the wrist 0) to the tip midpoint; closing axis y = thumb tip (4) -> index tip (8), made orthogonal
-to z; x = y x z. The approach goes first: its ~9 cm baseline is far less noisy than the tip-to-tip one.
+Orientation from the hand: approach a = from the knuckles (mean of the index/middle MCPs 5 and 9, or the
+wrist 0) to the tip midpoint; closing axis y = the thumb tip (4) -> index tip (8) line wherever the tips are
+at least ``TIP_LINE_FULL_M`` apart, so that both pads land on the fingertips even when the knuckles are
+offset along the pinch (as on real hands); below ``TIP_LINE_NONE_M`` the short, noisy tip line only sets y
+after orthogonalising it against a (the knuckles' ~9 cm baseline goes first), and in between y blends the
+two linearly in the tip distance. z = a made orthogonal to y; x = y x z. On a hand whose knuckles are
+symmetric about the pinch both give the same frame.
 
 Opening = clamp(|p8 - p4| - tip_bias, 0, stroke): with the default bias of one pad thickness, the template's
 pad centres land exactly on the two fingertips. Position: the translation minimising the squared distances of
@@ -24,6 +28,7 @@ from lerobot_lidea.geometry.validation import check_finite_number
 
 WRIST, THUMB_TIP, INDEX_MCP, INDEX_TIP, MIDDLE_MCP = 0, 4, 5, 8, 9
 DEFAULT_TIP_BIAS_M = PAD_SIZE[1]
+TIP_LINE_NONE_M, TIP_LINE_FULL_M = 0.03, 0.06  # tip distances where y starts / ends following the tip line
 _MIN_AXIS_NORM = 1e-6
 
 
@@ -70,13 +75,19 @@ def fit_gripper_to_hand(
         knuckles = keypoints[WRIST]
     else:
         raise ValueError(f"approach_from must be 'mcp' or 'wrist', got {approach_from!r}")
-    z_axis = _unit(tip_center - knuckles, "the knuckles -> fingertips approach")
-    closing = _unit(index - thumb, "the thumb-tip -> index-tip axis")
-    y_axis = _unit(closing - closing.dot(z_axis) * z_axis, "the closing axis orthogonal to the approach")
+    approach = _unit(tip_center - knuckles, "the knuckles -> fingertips approach")
+    tip_line = _unit(index - thumb, "the thumb-tip -> index-tip axis")
+    closing = _unit(
+        tip_line - tip_line.dot(approach) * approach, "the closing axis orthogonal to the approach"
+    )
+    tip_distance = float(np.linalg.norm(index - thumb))
+    weight = np.clip((tip_distance - TIP_LINE_NONE_M) / (TIP_LINE_FULL_M - TIP_LINE_NONE_M), 0.0, 1.0)
+    y_axis = _unit(weight * tip_line + (1.0 - weight) * closing, "the closing axis")
+    z_axis = _unit(approach - approach.dot(y_axis) * y_axis, "the approach orthogonal to the closing axis")
     T = np.eye(4)
     T[:3, :3] = np.stack([np.cross(y_axis, z_axis), y_axis, z_axis], axis=1)
     T[:3, 3] = tip_center
-    opening = float(np.clip(np.linalg.norm(index - thumb) - tip_bias, 0.0, GRIPPER_STROKE_M))
+    opening = float(np.clip(tip_distance - tip_bias, 0.0, GRIPPER_STROKE_M))
     return T, opening
 
 
