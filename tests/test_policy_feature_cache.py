@@ -49,7 +49,9 @@ def test_cached_features_equal_live_features_and_are_used_for_training_batches(d
 
     batch = _observation_of(dataset, [3, 0])
     live = live_step(batch_to_transition(batch))[TransitionKey.OBSERVATION][dense_features_key()]
-    cached_step = make_dense_features_step(_config(dense_feature_cache=str(cache_dir)))
+    # no colour jitter: a jittered sample is encoded live (by design), which would make this test depend on
+    # the global random state left by earlier tests
+    cached_step = make_dense_features_step(_config(dense_feature_cache=str(cache_dir), color_jitter_p=0.0))
     # the cache is keyed by the dataset's global frame index (complementary data); zeroing the encoder would
     # change any live output
     with torch.no_grad():
