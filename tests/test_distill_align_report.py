@@ -1,6 +1,7 @@
 """lidea-align-report: sequence-similarity curves, JSON numbers and PCA figure."""
 
 import json
+import re
 
 import pytest
 import torch
@@ -98,3 +99,18 @@ def test_student_image_key_selects_the_student_domain(assets, tmp_path):
     assert summary["differing_patch_share"] == 0.0 and summary["differing_patch_cosine_aligned"] is None
     with pytest.raises(ValueError, match="lacks \\['observation.images.robot'\\]"):
         report(assets, assets["teacher"], tmp_path / "x", student_image_key="observation.images.robot")
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"max_frames": 0}, "--max_frames must be >= 1"),
+        ({"batch_size": 0}, "--batch_size must be >= 1"),
+        ({"pca_sequence": -1}, "--pca_sequence must be >= 0"),
+        ({"changed_patch_threshold": 1.5}, "--changed_patch_threshold must be in [0, 1]"),
+        ({"image_size": (0, 64)}, "--image_size must be >= 1"),
+    ],
+)
+def test_out_of_range_numeric_options_are_rejected_by_name(changes, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        AlignReportConfig(**changes)

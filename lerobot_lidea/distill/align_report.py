@@ -39,6 +39,7 @@ from lerobot_lidea.distill.config import PairsConfig  # noqa: E402
 from lerobot_lidea.distill.crops import imagenet_normalised, resized_image  # noqa: E402
 from lerobot_lidea.distill.encoders import EncoderTokens, encode, load_encoder  # noqa: E402
 from lerobot_lidea.distill.pairs_dataset import check_pair_keys, open_pairs_dataset, pair_image_keys  # noqa: E402
+from lerobot_lidea.utils.flags import check_fraction, check_min
 
 REPORT_FILE = "align_report.json"
 CURVES_FILE = "sequence_similarity.png"
@@ -73,8 +74,13 @@ class AlignReportConfig:
     def __post_init__(self) -> None:
         if self.stage not in (None, 1, 2):
             raise ValueError(f"--stage must be 1, 2 or omitted, got {self.stage!r}")
-        if self.max_episodes < 1:
-            raise ValueError(f"--max_episodes must be >= 1, got {self.max_episodes}")
+        check_min(self.max_episodes, "--max_episodes", 1)
+        check_min(self.max_frames, "--max_frames", 1, optional=True)
+        check_min(self.pca_sequence, "--pca_sequence", 0)
+        check_min(self.batch_size, "--batch_size", 1)
+        check_fraction(self.changed_patch_threshold, "--changed_patch_threshold")
+        for side in self.image_size or ():
+            check_min(side, "--image_size", 1)
 
 
 def load_sequences(cfg: AlignReportConfig) -> tuple[list[dict[str, torch.Tensor]], tuple[str, str]]:
