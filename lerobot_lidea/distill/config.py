@@ -206,12 +206,6 @@ class DistillConfig:
                 "--crops.roi_prob must be 0 for stage 2 (pseudo -> real uses standard multi-crop, "
                 "no RoInt crops)"
             )
-        if not 0.0 <= self.crops.roi_prob <= 1.0:
-            raise ValueError(f"--crops.roi_prob must be in [0, 1], got {self.crops.roi_prob}")
-        if self.crops.n_global < 1:
-            raise ValueError(f"--crops.n_global must be >= 1, got {self.crops.n_global}")
-        if self.crops.n_local < 0:
-            raise ValueError(f"--crops.n_local must be >= 0, got {self.crops.n_local}")
         if self.steps < 1 or self.batch_size < 1:
             raise ValueError(f"--steps and --batch_size must be >= 1, got {self.steps} and {self.batch_size}")
         if self.loss.koleo_weight > 0 and self.batch_size < 2:

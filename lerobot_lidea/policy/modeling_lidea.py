@@ -98,7 +98,7 @@ def batch_tokens(
     codes = scene.feats.new_zeros(scene.batch_size, num_tokens, dim)
     padding = torch.ones(scene.batch_size, num_tokens, dtype=torch.bool, device=batch_index.device)
     tokens[rows, slots] = scene.feats[keep]
-    codes[rows, slots] = encoding(scene.coords[:, 1:] if positions is None else positions)[keep]
+    codes[rows, slots] = encoding((scene.coords[:, 1:] if positions is None else positions)[keep])
     padding[rows, slots] = False
     return tokens, codes, padding
 

@@ -59,10 +59,8 @@ class ReadoutTransformer(nn.Module):
         """(B, T, d) tokens, (B, T, d) position codes, (B, T) True = padding → (B, d) readout."""
         batch_size, _, dim = tokens.shape
         readout = tokens.new_zeros(batch_size, 1, dim)
-        values = torch.cat([tokens, readout], dim=1)
-        keys = values + torch.cat([positions, self.readout_position.weight.expand(batch_size, 1, dim)], dim=1)
-        if self.value_positions:
-            values = torch.cat([tokens + positions, readout], dim=1)
+        keys = torch.cat([tokens + positions, self.readout_position.weight.expand(batch_size, 1, dim)], dim=1)
+        values = torch.cat([tokens + positions if self.value_positions else tokens, readout], dim=1)
         mask = torch.cat([padding_mask, padding_mask.new_zeros(batch_size, 1)], dim=1)
         query = readout
         for layer in self.layers:
