@@ -83,6 +83,20 @@ def test_dino_loss_value_and_gradient():
     torch.testing.assert_close(grad.double(), expected_grad, rtol=1e-5, atol=1e-7)
 
 
+def test_dino_loss_skips_same_view_pairs_for_self_distillation():
+    generator = torch.Generator().manual_seed(3)
+    student = torch.randn(2, 4, 6, generator=generator, dtype=torch.float64)
+    teacher = torch.softmax(torch.randn(2, 4, 6, generator=generator, dtype=torch.float64), dim=-1)
+    value = dino_loss(student, teacher, 0.1, skip_same_view=True)
+    crossed = (
+        reference_dino(student[:1], teacher[1:], 0.1) + reference_dino(student[1:], teacher[:1], 0.1)
+    ) / 2
+    assert value.item() == pytest.approx(crossed.item(), rel=1e-6)
+    assert value.item() != pytest.approx(dino_loss(student, teacher, 0.1).item(), rel=1e-6)
+    with pytest.raises(ValueError, match="S == T >= 2"):
+        dino_loss(student, teacher[:1], 0.1, skip_same_view=True)
+
+
 def test_ibot_loss_value_and_gradient():
     generator = torch.Generator().manual_seed(2)
     masks = torch.tensor([[1, 0, 1, 1], [0, 0, 0, 0], [0, 1, 0, 0]], dtype=torch.bool)

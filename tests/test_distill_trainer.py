@@ -1,5 +1,6 @@
 """Distillation training: frozen teacher, trained student, warm-up phases, exact resume, encoder export."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -168,6 +169,56 @@ def test_output_dir_and_resume_guards(assets, tmp_path):
     ).train()
     with pytest.raises(ValueError, match="'lr'"):
         Distiller(tiny_config(assets, tmp_path / "run", steps=4, resume=True, lr=5e-3))
+
+
+def stage_zero_config(assets, output, **overrides) -> DistillConfig:
+    pairs = PairsConfig(
+        repo_id="local/pairs", root=str(assets["stage2"]), image_key="observation.images.robot"
+    )
+    return dataclasses.replace(tiny_config(assets, output, stage=2, **{"pairs": pairs, **overrides}), stage=0)
+
+
+def test_stage_zero_self_distils_into_an_ema_teacher(assets, tmp_path):
+    distiller = Distiller(stage_zero_config(assets, tmp_path / "run"))
+    initial = model_weights(assets["teacher"])
+    encoder_dir = distiller.train()
+    student = distiller.accelerator.unwrap_model(distiller.student).backbone.state_dict()
+    exported = model_weights(encoder_dir)
+    key = "model.layer.0.mlp.up_proj.weight"
+    # The exported encoder is the EMA teacher: it moved from the initialisation, less far than the student.
+    torch.testing.assert_close(exported[key], distiller.teacher.state_dict()[key], rtol=0, atol=0)
+    teacher_step = (exported[key] - initial[key]).norm()
+    student_step = (student[key] - initial[key]).norm()
+    assert 0 < teacher_step < student_step
+    # Every momentum of the run is below 1, so the EMA is a strict blend: never equal to either side.
+    assert not torch.equal(exported[key], student[key])
+    provenance = json.loads((encoder_dir / "distillation.json").read_text())
+    assert provenance["stage"] == 0 and provenance["exported"] == "ema_teacher"
+    assert provenance["teacher_image_key"] == provenance["student_image_key"] == "observation.images.robot"
+    assert all(torch.isfinite(torch.tensor(v)) for v in provenance["final_metrics"].values())
+
+
+def test_stage_zero_resume_restores_the_ema_teacher(assets, tmp_path):
+    full = Distiller(stage_zero_config(assets, tmp_path / "full")).train()
+    with pytest.raises(SimulatedCrashError):
+        CrashingDistiller(stage_zero_config(assets, tmp_path / "part")).train()
+    resumed = Distiller(stage_zero_config(assets, tmp_path / "part", resume=True)).train()
+    expected, actual = model_weights(full), model_weights(resumed)
+    for name in expected:
+        torch.testing.assert_close(actual[name], expected[name], rtol=0, atol=0)
+
+
+def test_stage_zero_config_errors(assets, tmp_path):
+    with pytest.raises(ValueError, match="--head_mode=warmup"):
+        stage_zero_config(assets, tmp_path / "run", head_mode="feature")
+    no_key = PairsConfig(repo_id="local/pairs", root=str(assets["stage2"]))
+    with pytest.raises(ValueError, match="--pairs.image_key"):
+        Distiller(stage_zero_config(assets, tmp_path / "run", pairs=no_key))
+    wrong_key = PairsConfig(
+        repo_id="local/pairs", root=str(assets["stage2"]), image_key="observation.images.x"
+    )
+    with pytest.raises(ValueError, match="observation.images.x is not a feature.*observation.images.robot"):
+        Distiller(stage_zero_config(assets, tmp_path / "run", pairs=wrong_key))
 
 
 def test_stage_one_needs_human_images(assets, tmp_path):

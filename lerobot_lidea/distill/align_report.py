@@ -90,7 +90,7 @@ def load_sequences(cfg: AlignReportConfig) -> tuple[list[dict[str, torch.Tensor]
     keys = pair_image_keys(stage)
     if cfg.student_image_key is not None:
         keys = (keys[0], cfg.student_image_key)
-    check_pair_keys(dataset, keys)
+    check_pair_keys(dataset, keys, stage)
     episode_of_row = dataset.hf_dataset.select_columns(["episode_index"])["episode_index"]
     frames: dict[int, dict[str, list[torch.Tensor]]] = defaultdict(lambda: defaultdict(list))
     for index, episode_tensor in enumerate(episode_of_row):

@@ -1,4 +1,5 @@
-"""Draccus configuration of ``lidea-distill`` (transitive DINOv3 feature distillation, stages 1 and 2).
+"""Draccus configuration of ``lidea-distill`` (transitive DINOv3 feature distillation, stages 1 and 2, and the
+self-supervised pre-training of a teacher, stage 0).
 
 Presets live in ``configs/distill_*.yaml`` and are loaded with ``--config_path=...``; every field can be
 overridden on the command line (``--crops.n_local=4``). Defaults follow DINOv3 (docs/distillation.md lists the
@@ -18,13 +19,16 @@ HeadMode = Literal["warmup", "feature"]
 
 @dataclass
 class PairsConfig:
-    """A paired LeRobotDataset in the data contract's pair layout (``contract.pair_features``)."""
+    """A paired LeRobotDataset in the data contract's pair layout (``contract.pair_features``); for stage 0
+    any LeRobotDataset with the image feature ``image_key``."""
 
     repo_id: str = ""
     # Local dataset folder; ``None`` means ``$HF_LEROBOT_HOME/<repo_id>`` (or a Hub download when online).
     root: str | None = None
     # Subset of episode indices (``None`` = all).
     episodes: list[int] | None = None
+    # Stage 0 only: the image feature to pre-train on, e.g. observation.images.front of lidea-sim-demos data.
+    image_key: str = ""
 
 
 @dataclass
@@ -119,9 +123,11 @@ class HeadConfig:
     bottleneck_dim: int = 256
     hidden_dim: int = 2048
     n_layers: int = 3
-    # Phase 0: both backbones frozen, student heads trained, teacher heads = EMA of student heads.
+    # Phase 0: both backbones frozen, student heads trained, teacher heads = EMA of student heads. Stage 0
+    # has no frozen phase: there it is the teacher-temperature warm-up alone.
     warmup_steps: int = 1000
-    # EMA momentum of the teacher heads, cosine-increased to 1 over the warm-up.
+    # EMA momentum of the teacher heads, cosine-increased to 1 over the warm-up (stage 0: of the teacher's
+    # backbone and heads, over the whole run).
     teacher_momentum: float = 0.994
 
     def __post_init__(self) -> None:
@@ -168,9 +174,11 @@ class WandbConfig:
 
 @dataclass
 class DistillConfig:
-    # 1: teacher E_H (human images) -> student E_P (pseudo-robot); 2: E_P (pseudo-robot) -> E_R (robot).
+    # 1: teacher E_H (human images) -> student E_P (pseudo-robot); 2: E_P (pseudo-robot) -> E_R (robot);
+    # 0: self-supervised pre-training on one image stream, the teacher an EMA of the student (DINOv3 recipe).
     stage: int = 1
-    # Hub id or local `transformers` DINOv3 ViT folder; the student is initialised from the same weights.
+    # Hub id or local `transformers` DINOv3 ViT folder; the student is initialised from the same weights (in
+    # stage 0 this is only the initialisation: the teacher then follows the student).
     teacher: str = ""
     pairs: PairsConfig = field(default_factory=PairsConfig)
     output_dir: str = ""
@@ -199,8 +207,12 @@ class DistillConfig:
         check_min(self.log_freq, "--log_freq", 1)
         check_min(self.save_freq, "--save_freq", 1)
         check_positive(self.student_pos_embed_rescale, "--student_pos_embed_rescale", optional=True)
-        if self.stage not in (1, 2):
-            raise ValueError(f"--stage must be 1 or 2, got {self.stage!r}")
+        if self.stage not in (0, 1, 2):
+            raise ValueError(f"--stage must be 0, 1 or 2, got {self.stage!r}")
+        if self.stage == 0 and self.head_mode != "warmup":
+            raise ValueError(
+                "--stage=0 needs --head_mode=warmup: self-distillation without prototype heads collapses"
+            )
         if self.stage == 2 and self.crops.roi_prob > 0 and self.crops.n_local > 0:
             raise ValueError(
                 "--crops.roi_prob must be 0 for stage 2 (pseudo -> real uses standard multi-crop, "
@@ -223,6 +235,8 @@ class DistillConfig:
         """Checks that need the command-line values (not called for presets loaded in isolation)."""
         if not self.teacher:
             raise ValueError("--teacher is required (a hub id or a local transformers DINOv3 model folder)")
+        if self.stage == 0 and not self.pairs.image_key:
+            raise ValueError("--stage=0 needs --pairs.image_key (e.g. observation.images.front)")
         if not self.pairs.repo_id:
             raise ValueError(
                 "--pairs.repo_id is required (use any label, e.g. local/pairs, with --pairs.root)"

@@ -50,8 +50,13 @@ class PrototypeHeads(nn.Module):
         self.dino = DINOHead(in_dim, n_prototypes, hidden_dim, bottleneck_dim, n_layers)
         self.ibot = DINOHead(in_dim, ibot_n_prototypes, hidden_dim, bottleneck_dim, n_layers)
 
-    @torch.no_grad()
     def ema_update_(self, source: PrototypeHeads, momentum: float) -> None:
         """``self = momentum * self + (1 - momentum) * source`` (teacher heads follow the student heads)."""
-        for own, followed in zip(self.parameters(), source.parameters(), strict=True):
-            own.lerp_(followed.detach(), 1.0 - momentum)
+        ema_update_(self, source, momentum)
+
+
+@torch.no_grad()
+def ema_update_(target: nn.Module, source: nn.Module, momentum: float) -> None:
+    """``target = momentum * target + (1 - momentum) * source``, parameter by parameter (an EMA teacher)."""
+    for own, followed in zip(target.parameters(), source.parameters(), strict=True):
+        own.lerp_(followed.detach(), 1.0 - momentum)

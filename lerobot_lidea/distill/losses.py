@@ -1,4 +1,4 @@
-"""DINOv3 training objectives re-implemented for a frozen teacher: DINO (CLS), iBOT (masked patches), KoLeo.
+"""DINOv3 training objectives, for a frozen teacher or an EMA one: DINO (CLS), iBOT (masked patches), KoLeo.
 
 All losses are computed in float32. Sinkhorn-Knopp sums over every process when ``torch.distributed`` is
 initialised (as DINOv3 does), so the teacher targets are balanced over the global batch.
@@ -45,16 +45,29 @@ def sinkhorn_knopp(teacher_logits: torch.Tensor, teacher_temp: float, n_iteratio
     return torch.exp(log_q + torch.log(n_samples)).t()
 
 
-def dino_loss(student_logits: torch.Tensor, teacher_probs: torch.Tensor, student_temp: float) -> torch.Tensor:
+def dino_loss(
+    student_logits: torch.Tensor,
+    teacher_probs: torch.Tensor,
+    student_temp: float,
+    skip_same_view: bool = False,
+) -> torch.Tensor:
     """Cross-entropy ``-sum_k p_t log p_s`` averaged over (student crop, teacher view, sample).
 
     Args:
         student_logits: ``(S, B, K)`` prototype logits of S student crops.
         teacher_probs: ``(T, B, K)`` Sinkhorn-Knopp targets of T teacher views.
+        skip_same_view: leave out the pairs ``s == t`` (self-distillation's global crops, where student crop
+            ``s`` and teacher view ``s`` are the same crop); needs ``S == T >= 2``.
     """
     log_probs = F.log_softmax(student_logits.float() / student_temp, dim=-1)
     cross_entropy = -torch.einsum("sbk,tbk->st", log_probs, teacher_probs.float()) / student_logits.shape[1]
-    return cross_entropy.mean()
+    if not skip_same_view:
+        return cross_entropy.mean()
+    n_views = cross_entropy.shape[0]
+    if cross_entropy.shape[1] != n_views or n_views < 2:
+        raise ValueError(f"skip_same_view needs S == T >= 2 views, got {tuple(cross_entropy.shape)}")
+    off_diagonal = ~torch.eye(n_views, dtype=torch.bool, device=cross_entropy.device)
+    return cross_entropy[off_diagonal].mean()
 
 
 def ibot_loss(

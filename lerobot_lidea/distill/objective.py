@@ -7,6 +7,10 @@ crop with the teacher's patch features of the same image region (RoIAlign of the
 crop box). KoLeo acts on the pre-head CLS of the global crops, summed over crops as in DINOv3. Local crops
 only get DINO.
 
+In stage 0 (self-supervised pre-training) the teacher is an EMA of the student and sees the student's ``Ng``
+global crops unmasked, as in DINOv3: global crop ``s`` is compared with the teacher's other global crops
+(never itself), local crops with all of them, and iBOT targets are the teacher's patches of the same crop.
+
 ``head_mode=warmup`` uses prototype heads, Sinkhorn-Knopp targets and cross-entropy (DINOv3's definitions);
 ``head_mode=feature`` replaces each cross-entropy by the cosine distance of the pre-head features (no heads);
 its patch term covers every patch of the global crops (masked patches are predicted, visible ones matched).
@@ -56,8 +60,11 @@ def teacher_patch_targets(
 
 @dataclass
 class TeacherView:
-    cls: torch.Tensor  # (B, D) full-image CLS
-    patch_targets: torch.Tensor  # (Ng * B, P, D) from teacher_patch_targets
+    """The teacher's outputs: one view (the full image, stages 1 and 2) or one per global crop (stage 0)."""
+
+    cls: torch.Tensor  # (T * B, D) view-major CLS of T teacher views
+    patch_targets: torch.Tensor  # (Ng * B, P, D): teacher_patch_targets, or the crops' own patches
+    n_views: int = 1
 
 
 class DistillObjective:
@@ -79,14 +86,17 @@ class DistillObjective:
         both head modes, the raw-feature agreement ``cls_cosine`` / ``patch_cosine`` of the global crops with
         the teacher (CLS; patches under the same image region), showing a run drifting in feature space."""
         loss_cfg = self.cfg.loss
-        batch = teacher.cls.shape[0]
         n_global = self.cfg.crops.n_global
+        batch = teacher.cls.shape[0] // teacher.n_views
+        if teacher.n_views not in (1, n_global):
+            raise ValueError(f"the teacher has {teacher.n_views} views; expected 1 or {n_global}")
         # Raw-feature distances of the global crops: the head-free loss terms, and the monitor in both modes.
         feature_mode = teacher_heads is None
+        if feature_mode and teacher.n_views != 1:
+            raise ValueError("head_mode=feature compares with one teacher view (stages 1 and 2)")
+        teacher_cls_per_crop = teacher.cls.repeat(n_global // teacher.n_views, 1)
         with torch.set_grad_enabled(feature_mode and torch.is_grad_enabled()):
-            global_cls_distance = cosine_distance(
-                student["global_cls"], teacher.cls.repeat(n_global, 1)
-            ).mean()
+            global_cls_distance = cosine_distance(student["global_cls"], teacher_cls_per_crop).mean()
             # Every patch of the pixel-paired global crops: masked ones are predicted, visible ones matched.
             patch_distance = cosine_distance(student["global_patches"], teacher.patch_targets).mean()
         if feature_mode:
@@ -119,7 +129,7 @@ class DistillObjective:
         teacher_temp: float,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         loss_cfg = self.cfg.loss
-        batch = teacher.cls.shape[0]
+        batch = teacher.cls.shape[0] // teacher.n_views
         with torch.no_grad():
             cls_probs = sinkhorn_knopp(
                 teacher_heads.dino(teacher.cls.float()), teacher_temp, loss_cfg.sinkhorn_iterations
@@ -127,9 +137,12 @@ class DistillObjective:
             patch_probs = sinkhorn_knopp(
                 teacher_heads.ibot(teacher.patch_targets[masks]), teacher_temp, loss_cfg.sinkhorn_iterations
             )
-        cls_probs = cls_probs[None]  # one teacher view
+        cls_probs = cls_probs.unflatten(0, (teacher.n_views, batch))
         global_term = dino_loss(
-            student["global_logits"].unflatten(0, (-1, batch)), cls_probs, loss_cfg.student_temp
+            student["global_logits"].unflatten(0, (-1, batch)),
+            cls_probs,
+            loss_cfg.student_temp,
+            skip_same_view=teacher.n_views > 1,
         )
         local_term = (
             dino_loss(student["local_logits"].unflatten(0, (-1, batch)), cls_probs, loss_cfg.student_temp)

@@ -74,8 +74,9 @@ def warmup_cosine(step: int, start: int, warmup: int, total: int, min_ratio: flo
 
 
 def backbone_start_step(cfg: DistillConfig) -> int:
-    """The student backbone trains from here on (after the head warm-up in ``head_mode=warmup``)."""
-    return cfg.head.warmup_steps if cfg.head_mode == "warmup" else 0
+    """The student backbone trains from here on (after the head warm-up in ``head_mode=warmup`` of stages 1
+    and 2; from the start in stage 0, whose teacher follows the student)."""
+    return cfg.head.warmup_steps if cfg.head_mode == "warmup" and cfg.stage != 0 else 0
 
 
 def make_optimizer(
@@ -115,7 +116,9 @@ def teacher_temperature(step: int, cfg: DistillConfig) -> float:
     )
 
 
-def teacher_head_momentum(step: int, cfg: DistillConfig) -> float:
-    """EMA momentum of the teacher heads during the warm-up: cosine from ``teacher_momentum`` to 1."""
-    progress = min(1.0, step / max(1, cfg.head.warmup_steps))
+def teacher_momentum(step: int, cfg: DistillConfig) -> float:
+    """EMA momentum of the teacher: cosine from ``teacher_momentum`` to 1 over the head warm-up (stages 1 and
+    2, heads only) or over the whole run (stage 0, backbone and heads)."""
+    horizon = cfg.steps if cfg.stage == 0 else cfg.head.warmup_steps
+    progress = min(1.0, step / max(1, horizon))
     return 1.0 - (1.0 - cfg.head.teacher_momentum) * 0.5 * (1.0 + math.cos(math.pi * progress))

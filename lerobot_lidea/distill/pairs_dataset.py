@@ -19,6 +19,8 @@ from lerobot_lidea.dataset import contract
 from lerobot_lidea.distill.config import PairsConfig
 from lerobot_lidea.distill.crops import DistillViews
 
+NO_ROI_BOX = torch.zeros(4)
+
 
 def open_pairs_dataset(pairs: PairsConfig) -> LeRobotDataset:
     """Opens the pair dataset (local folder first, so it works offline)."""
@@ -30,15 +32,27 @@ def open_pairs_dataset(pairs: PairsConfig) -> LeRobotDataset:
     return LeRobotDataset(pairs.repo_id, root=pairs.root, episodes=pairs.episodes)
 
 
-def pair_image_keys(stage: int) -> tuple[str, str]:
-    """(teacher-domain, student-domain) image keys of a stage."""
+def pair_image_keys(stage: int, image_key: str = "") -> tuple[str, str]:
+    """(teacher-domain, student-domain) image keys of a stage; stage 0 reads ``image_key`` for both."""
+    if stage == 0:
+        return image_key, image_key
     if stage == 1:
         return contract.PAIR_HUMAN_KEY, contract.PAIR_PSEUDO_ROBOT_KEY
     return contract.PAIR_PSEUDO_ROBOT_KEY, contract.PAIR_ROBOT_KEY
 
 
-def check_pair_keys(dataset: LeRobotDataset, image_keys: tuple[str, str]) -> None:
-    """Raises if ``dataset`` lacks ``image_keys`` or the RoI box."""
+def check_pair_keys(dataset: LeRobotDataset, image_keys: tuple[str, str], stage: int) -> None:
+    """Raises if ``dataset`` lacks ``image_keys`` or (stages 1 and 2) the RoI box."""
+    if stage == 0:
+        if image_keys[0] not in dataset.meta.features:
+            image_features = sorted(
+                key for key in dataset.meta.features if key.startswith("observation.images.")
+            )
+            raise ValueError(
+                f"--pairs.image_key={image_keys[0]} is not a feature of {dataset.root}; its images: "
+                f"{image_features}"
+            )
+        return
     missing = [key for key in (*image_keys, contract.ROI_BOX_KEY) if key not in dataset.meta.features]
     if missing:
         raise ValueError(
@@ -73,7 +87,8 @@ class PairViewsDataset(Dataset):
         frame = self.dataset[index]
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(mixed_seed(self.seed, epoch, index))
-            return self.views(frame[self.teacher_key], frame[self.student_key], frame[contract.ROI_BOX_KEY])
+            roi_xyxy = frame.get(contract.ROI_BOX_KEY, NO_ROI_BOX)  # stage-0 data has none
+            return self.views(frame[self.teacher_key], frame[self.student_key], roi_xyxy)
 
 
 class EpochSampler(Sampler[tuple[int, int]]):

@@ -18,6 +18,8 @@ from lerobot_lidea.distill.trainer import PROVENANCE_FILE
 
 DEFAULT_CARD_TEMPLATE = Path(__file__).resolve().parents[1] / "hub_cards" / "encoder_card.md"
 STAGE_DESCRIPTIONS = {
+    0: "self-supervised pre-training: the EMA teacher of a DINO + iBOT + KoLeo self-distillation on one "
+    "image stream",
     1: "human -> pseudo-robot: the student E_P matches the frozen DINOv3 teacher E_H on paired frames",
     2: "pseudo-robot -> real robot: the student E_R matches the frozen stage-1 encoder E_P on paired frames",
 }

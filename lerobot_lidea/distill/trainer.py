@@ -1,5 +1,9 @@
 """Distillation training loop on ``accelerate``: one device, or many GPUs/nodes via ``accelerate launch``.
 
+Stages 1 and 2 distil a frozen teacher into the student; stage 0 pre-trains self-supervised (DINOv3's recipe
+at small scale): the teacher starts as a copy of the student and follows it as an EMA (backbone and heads),
+and the exported encoder is that EMA teacher, as in DINO.
+
 Output layout::
 
     DIR/distill_config.yaml            the resolved config (reuse with --config_path=... --resume=true)
@@ -34,10 +38,10 @@ from lerobot_lidea import __version__
 from lerobot_lidea.distill.config import DistillConfig
 from lerobot_lidea.distill.crops import DistillViews
 from lerobot_lidea.distill.encoders import encode, load_teacher, make_student, save_encoder
-from lerobot_lidea.distill.heads import PrototypeHeads
+from lerobot_lidea.distill.heads import PrototypeHeads, ema_update_
 from lerobot_lidea.distill.masking import make_ibot_masks
 from lerobot_lidea.distill.objective import DistillObjective, TeacherView, teacher_patch_targets
-from lerobot_lidea.distill.optim import make_optimizer, teacher_head_momentum, teacher_temperature
+from lerobot_lidea.distill.optim import make_optimizer, teacher_momentum, teacher_temperature
 from lerobot_lidea.distill.pairs_dataset import (
     EpochSampler,
     PairViewsDataset,
@@ -107,7 +111,8 @@ class Distiller:
         cfg.validate_paths()
         self.cfg = cfg
         self.output = cfg.output_path
-        warmup = cfg.head_mode == "warmup" and cfg.head.warmup_steps > 0
+        self_supervised = cfg.stage == 0
+        warmup = cfg.head_mode == "warmup" and cfg.head.warmup_steps > 0 and not self_supervised
         self.accelerator = Accelerator(
             mixed_precision="no" if cfg.mixed_precision == "fp32" else cfg.mixed_precision,
             log_with="wandb" if cfg.wandb.enable else None,
@@ -122,6 +127,8 @@ class Distiller:
 
         self.teacher = load_teacher(cfg.teacher).to(device)
         backbone = make_student(self.teacher, cfg.student_pos_embed_rescale)
+        if self_supervised:  # the EMA teacher changes: checkpointed with the run
+            self.accelerator.register_for_checkpointing(self.teacher)
         self.patch_size = backbone.config.patch_size
         for size in (*cfg.crops.teacher_size, cfg.crops.global_size, cfg.crops.local_size):
             if size % self.patch_size:
@@ -140,8 +147,8 @@ class Distiller:
         optimizer, scheduler = make_optimizer(backbone, heads, cfg)
 
         pairs = open_pairs_dataset(cfg.pairs)
-        self.image_keys = pair_image_keys(cfg.stage)
-        check_pair_keys(pairs, self.image_keys)
+        self.image_keys = pair_image_keys(cfg.stage, cfg.pairs.image_key)
+        check_pair_keys(pairs, self.image_keys, cfg.stage)
         self.num_pairs, self.num_episodes = len(pairs), pairs.num_episodes
         dataset = PairViewsDataset(
             pairs, *self.image_keys, DistillViews(cfg.crops, use_roi=cfg.stage == 1), cfg.seed
@@ -188,7 +195,8 @@ class Distiller:
     # ----------------------------------------------------------------------------------------------- training
     def train_step(self, batch: dict[str, torch.Tensor], step: int) -> dict[str, torch.Tensor]:
         cfg = self.cfg
-        in_warmup = cfg.head_mode == "warmup" and step < cfg.head.warmup_steps
+        self_supervised = cfg.stage == 0
+        in_warmup = cfg.head_mode == "warmup" and step < cfg.head.warmup_steps and not self_supervised
         batch_size, n_global = batch["global_crops"].shape[:2]
         global_crops = batch["global_crops"].transpose(0, 1).flatten(0, 1)
         local_crops = batch["local_crops"].transpose(0, 1).flatten(0, 1)
@@ -206,12 +214,17 @@ class Distiller:
         ).to(self.accelerator.device)
 
         with torch.no_grad(), self.accelerator.autocast():
-            teacher_tokens = encode(self.teacher, batch["teacher"])
-        boxes = batch["global_boxes"].transpose(0, 1).flatten(0, 1)
-        teacher = TeacherView(
-            cls=teacher_tokens.cls.float(),
-            patch_targets=teacher_patch_targets(teacher_tokens.patch_map(), boxes, n_global, grid_hw),
-        )
+            teacher_tokens = encode(self.teacher, global_crops if self_supervised else batch["teacher"])
+        if self_supervised:  # one teacher view per global crop, its own patches the iBOT targets
+            teacher = TeacherView(
+                cls=teacher_tokens.cls.float(), patch_targets=teacher_tokens.patches.float(), n_views=n_global
+            )
+        else:
+            boxes = batch["global_boxes"].transpose(0, 1).flatten(0, 1)
+            teacher = TeacherView(
+                cls=teacher_tokens.cls.float(),
+                patch_targets=teacher_patch_targets(teacher_tokens.patch_map(), boxes, n_global, grid_hw),
+            )
         student_out = self.student(global_crops, local_crops, masks, train_backbone=not in_warmup)
         losses = self.objective(
             student_out, teacher, masks, self.teacher_heads, teacher_temperature(step, cfg)
@@ -227,8 +240,11 @@ class Distiller:
         self.optimizer.step()
         self.scheduler.step()
         self.optimizer.zero_grad(set_to_none=True)
-        if in_warmup:
-            self.teacher_heads.ema_update_(student.heads, teacher_head_momentum(step, cfg))
+        if in_warmup or self_supervised:
+            momentum = teacher_momentum(step, cfg)
+            self.teacher_heads.ema_update_(student.heads, momentum)
+            if self_supervised:
+                ema_update_(self.teacher, student.backbone, momentum)
         return {
             **{key: value.detach() for key, value in losses.items()},
             "roi_crop_share": batch["local_is_roi"].float().mean() if batch["local_is_roi"].numel() else 0.0,
@@ -320,13 +336,17 @@ class Distiller:
         return step
 
     def export_encoder(self, metrics: dict[str, float]) -> Path:
-        """Saves the student backbone to ``DIR/encoder`` (atomically) with its provenance."""
+        """Saves the student backbone (stage 0: the EMA teacher) to ``DIR/encoder`` (atomically) with its
+        provenance."""
         target = self.output / "encoder"
         if self.accelerator.is_main_process:
             partial = self.output / ".encoder_partial"
             if partial.exists():
                 shutil.rmtree(partial)
-            save_encoder(self.accelerator.unwrap_model(self.student).backbone, partial)
+            exported = (
+                self.teacher if self.cfg.stage == 0 else self.accelerator.unwrap_model(self.student).backbone
+            )
+            save_encoder(exported, partial)
             (partial / PROVENANCE_FILE).write_text(json.dumps(self.provenance(metrics), indent=2))
             if target.exists():
                 shutil.rmtree(target)
@@ -340,6 +360,7 @@ class Distiller:
             "lidea_version": __version__,
             "stage": cfg.stage,
             "teacher": cfg.teacher,
+            "exported": "ema_teacher" if cfg.stage == 0 else "student",
             "teacher_image_key": self.image_keys[0],
             "student_image_key": self.image_keys[1],
             "pairs": {
