@@ -171,6 +171,31 @@ def test_cells_share_data_and_seeds_and_switch_encoders_filters_and_ood(tmp_path
     assert ranges["--encoders.stage1_seed"] == (30_000, 30_000)  # one sequence of 8 frames
 
 
+def test_pretrained_teacher_is_a_stage_zero_distillation_every_encoder_user_waits_for(tmp_path):
+    plain = BenchmarkConfig(output_dir=str(tmp_path / "plain"))
+    plain.validate()
+    cfg = BenchmarkConfig(
+        output_dir=str(tmp_path / "bench"),
+        encoders=EncodersConfig(teacher_pretrain_preset="distill_pretrain_tiny.yaml"),
+    )
+    bench = Benchmark(cfg)
+    pretrain = bench.stages["pretrain_teacher"]
+    teacher = tmp_path / "bench" / "encoders" / "teacher"
+    assert "--stage=0" in pretrain.command and f"--teacher={teacher} " in pretrain.command
+    assert f"--pairs.root={tmp_path / 'bench' / 'data' / 'human'}" in pretrain.command
+    assert pretrain.needs == ("encoder_teacher", "data_human")
+    closure = {cell.name: [s.name for s in bench.closure(cell)] for cell in bench.cells}
+    assert "pretrain_teacher" in closure["robot_10"] and "pretrain_teacher" in closure["lidea_10r_40h"]
+    pretrained = tmp_path / "bench" / "encoders" / "teacher_pretrained" / "encoder"
+    assert f"--teacher={pretrained} " in bench.stages["distill_stage1"].command
+    assert f"--policy.human_encoder={pretrained} " in bench.stages["train_robot_10"].command
+    # Off = absent from the fingerprint (folders made before the option keep theirs); on = a new config.
+    assert "teacher_pretrain_preset" not in plain.fingerprint_fields()["encoders"]
+    assert cfg.fingerprint() != plain.fingerprint()
+    with pytest.raises(Exception, match="--encoders.teacher_pretrain_preset"):
+        BenchmarkConfig(encoders=EncodersConfig(teacher_pretrain_preset="nope.yaml")).validate()
+
+
 def test_wilson_interval():
     lo, hi = wilson_interval(5, 10)
     assert (round(lo, 4), round(hi, 4)) == (0.2366, 0.7634)

@@ -58,6 +58,11 @@ class EncodersConfig:
     # E_H: a local transformers DINOv3 folder or a hub id; None = the policy preset's vision backbone (its
     # seeded random-init model is written to <output_dir>/encoders/teacher). Patch size 16.
     teacher: str | None = None
+    # A lidea-distill stage-0 preset (e.g. distill_pretrain_tiny.yaml): E_H is then pre-trained here,
+    # self-supervised, on the human demos' frames, starting from the random-init backbone (a random ViT's
+    # features carry little scene information). None = the random-init backbone itself. Ignored with
+    # --encoders.teacher or a pretrained policy backbone.
+    teacher_pretrain_preset: str | None = None
     # Ready-made E_P / E_R folders instead of distilling them here (None = distil).
     stage1: str | None = None
     stage2: str | None = None
@@ -141,6 +146,10 @@ class BenchmarkConfig:
         for stage in (1, 2):
             flag, attribute = f"--encoders.stage{stage}_preset", f"stage{stage}_preset"
             setattr(self.encoders, attribute, resolve_preset(getattr(self.encoders, attribute), flag))
+        if self.encoders.teacher_pretrain_preset is not None:
+            self.encoders.teacher_pretrain_preset = resolve_preset(
+                self.encoders.teacher_pretrain_preset, "--encoders.teacher_pretrain_preset"
+            )
         for argument in self.policy.extra_args:
             if argument.split("=")[0] in CELL_POLICY_FLAGS:
                 raise UsageError(
@@ -174,11 +183,13 @@ class BenchmarkConfig:
         """The fields a cell's result depends on: everything but ``output_dir`` and ``cells``, the presets by
         their content's SHA-256 (an edited preset is a different config)."""
         fields = {k: v for k, v in asdict(self).items() if k not in NOT_FINGERPRINTED}
-        for section, key in (
-            ("policy", "preset"),
-            ("encoders", "stage1_preset"),
-            ("encoders", "stage2_preset"),
-        ):
+        presets = [("policy", "preset"), ("encoders", "stage1_preset"), ("encoders", "stage2_preset")]
+        if fields["encoders"]["teacher_pretrain_preset"] is None:
+            # Off = absent, so that folders made before the option existed keep their fingerprint.
+            del fields["encoders"]["teacher_pretrain_preset"]
+        else:
+            presets.append(("encoders", "teacher_pretrain_preset"))
+        for section, key in presets:
             preset = Path(fields[section][key])
             fields[section][key] = {
                 "name": preset.name,

@@ -5,7 +5,8 @@ Layout of ``--output_dir``::
 
     benchmark_config.json      the config and its fingerprint (a rerun must match it)
     data/<dataset>/            lidea-sim-demos datasets and their merges (aggregate_datasets)
-    encoders/                  teacher/ (E_H, if written here), pairs_stage<s>/, stage<s>/encoder (E_P, E_R)
+    encoders/                  teacher/ (E_H, if written here), teacher_pretrained/encoder (E_H, if
+                               pre-trained here), pairs_stage<s>/, stage<s>/encoder (E_P, E_R)
     train/<cell>/              lerobot-train output of a cell (shared by cells with ``trained_as``)
     eval/<cell>/               lerobot-eval output (eval_info.json)
     cells/<cell>.json          a finished cell's record; results.json / results.md / the Fig. 5 PNG
@@ -151,6 +152,7 @@ class Benchmark:
 
     def _teacher(self) -> str:
         """E_H: ``--encoders.teacher``, else the policy preset's backbone (a random-init one written here)."""
+        self.teacher_stage = None
         if self.cfg.encoders.teacher:
             return check_encoder(self.cfg.encoders.teacher, "--encoders.teacher")
         backbone, random_config, seed = policy_preset_backbone(self.cfg.policy.preset)
@@ -165,7 +167,28 @@ class Benchmark:
         self._in_process(
             "encoder_teacher", description, lambda: write_random_teacher(path, random_config, seed), [path]
         )
-        return str(path)
+        self.teacher_stage = "encoder_teacher"
+        preset = self.cfg.encoders.teacher_pretrain_preset
+        if preset is None:
+            return str(path)
+        frames, out = self.data / "human", self.encoders / "teacher_pretrained"
+        self._command(
+            "pretrain_teacher",
+            [
+                "lidea-distill",
+                f"--config_path={preset}",
+                "--stage=0",
+                f"--teacher={path}",
+                f"--pairs.repo_id=local/{frames.name}",
+                f"--pairs.root={frames}",
+                f"--output_dir={out}",
+                f"--seed={self.cfg.encoders.seed}",
+            ],
+            [out],
+            ("encoder_teacher", f"data_{frames.name}"),
+        )
+        self.teacher_stage = "pretrain_teacher"
+        return str(out / "encoder")
 
     def _distilled(self, stage: int, given: str | None, teacher: str) -> str:
         """E_P (stage 1) or E_R (stage 2): ``given``, else ``lidea-distill`` on ``lidea-sim-pairs`` here."""
@@ -190,7 +213,7 @@ class Benchmark:
             ],
             [pairs],
         )
-        teacher_stage = {1: "encoder_teacher", 2: "distill_stage1"}[stage]
+        teacher_stage = {1: self.teacher_stage, 2: "distill_stage1"}[stage]
         self._command(
             f"distill_stage{stage}",
             [
@@ -264,7 +287,7 @@ class Benchmark:
         """E_R-side encoder of a cell and the stage that makes it (if made here)."""
         kind = cell.robot_encoder
         source = {"teacher": self.teacher, "stage1": self.stage1, "stage2": self.stage2}[kind]
-        stage = {"teacher": "encoder_teacher", "stage1": "distill_stage1", "stage2": "distill_stage2"}[kind]
+        stage = {"teacher": self.teacher_stage, "stage1": "distill_stage1", "stage2": "distill_stage2"}[kind]
         return source, (stage,) if stage in self.stages else ()
 
     def _add_cell_stages(self, cell: Cell) -> None:
@@ -273,7 +296,7 @@ class Benchmark:
         if f"train_{trained.name}" not in self.stages:
             dataset, robot, human = self.datasets(trained)
             robot_encoder, encoder_stages = self._robot_encoder(trained)
-            teacher_stage = ("encoder_teacher",) if "encoder_teacher" in self.stages else ()
+            teacher_stage = (self.teacher_stage,) if self.teacher_stage else ()
             argv = [
                 "lerobot-train",
                 f"--config_path={c.policy.preset}",
