@@ -22,9 +22,10 @@ import torch
 from transformers import DINOv3ViTConfig, DINOv3ViTModel
 
 from lerobot_lidea.distill.config import DistillConfig
-from lerobot_lidea.distill.encoders import make_tiny_dinov3, save_encoder
+from lerobot_lidea.distill.encoders import make_tiny_dinov3
 from lerobot_lidea.distill.synthetic_pairs import write_synthetic_pairs
 from lerobot_lidea.distill.trainer import Distiller
+from lerobot_lidea.vision.dinov3 import save_encoder
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 PRESETS = {

@@ -24,8 +24,8 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from tqdm import tqdm
 
 from lerobot_lidea.dataset import contract
-from lerobot_lidea.distill.crops import imagenet_normalised
-from lerobot_lidea.distill.encoders import encode, load_teacher
+from lerobot_lidea.distill.encoders import load_teacher
+from lerobot_lidea.vision.dinov3 import encode, imagenet_normalised
 
 TARGETS = {"tcp.x": 0, "tcp.y": 1, "tcp.z": 2, "gripper.width": contract.STATE_DIM - 1}
 RIDGE_ALPHAS = (1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3)

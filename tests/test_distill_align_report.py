@@ -9,8 +9,9 @@ import torch
 from lerobot_lidea.distill.align_report import AlignReportConfig, changed_patches, run_report
 from lerobot_lidea.distill.cli_align_report import main as report_main
 from lerobot_lidea.distill.config import PairsConfig
-from lerobot_lidea.distill.encoders import load_encoder, make_tiny_dinov3, save_encoder
+from lerobot_lidea.distill.encoders import make_tiny_dinov3
 from lerobot_lidea.distill.synthetic_pairs import write_synthetic_pairs
+from lerobot_lidea.vision.dinov3 import load_encoder, save_encoder
 
 
 @pytest.fixture(scope="module")

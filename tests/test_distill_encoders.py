@@ -4,7 +4,8 @@ import pytest
 import torch
 from transformers import AutoModel, DINOv3ViTModel, ViTConfig, ViTModel
 
-from lerobot_lidea.distill.encoders import encode, load_encoder, load_teacher, make_student, make_tiny_dinov3
+from lerobot_lidea.distill.encoders import load_teacher, make_student, make_tiny_dinov3
+from lerobot_lidea.vision.dinov3 import encode, load_encoder
 
 
 @pytest.fixture(scope="module")

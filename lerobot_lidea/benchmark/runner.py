@@ -74,8 +74,8 @@ def check_encoder(source: str, flag: str) -> str:
 
 def write_random_teacher(path: Path, random_config: dict, seed: int) -> None:
     """The policy preset's seeded random-init DINOv3, saved as a transformers folder (E_H)."""
-    from lerobot_lidea.distill.encoders import save_encoder
     from lerobot_lidea.policy.dense_encoder import build_dinov3
+    from lerobot_lidea.vision.dinov3 import save_encoder
 
     save_encoder(build_dinov3("random-init", random_config, seed), path)
 

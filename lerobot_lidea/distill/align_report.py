@@ -36,10 +36,15 @@ from transformers import DINOv3ViTModel  # noqa: E402
 
 from lerobot_lidea.dataset import contract  # noqa: E402
 from lerobot_lidea.distill.config import PairsConfig  # noqa: E402
-from lerobot_lidea.distill.crops import imagenet_normalised, resized_image  # noqa: E402
-from lerobot_lidea.distill.encoders import EncoderTokens, encode, load_encoder  # noqa: E402
 from lerobot_lidea.distill.pairs_dataset import check_pair_keys, open_pairs_dataset, pair_image_keys  # noqa: E402
 from lerobot_lidea.utils.flags import check_fraction, check_min
+from lerobot_lidea.vision.dinov3 import (  # noqa: E402  # noqa: E402
+    EncoderTokens,
+    encode,
+    imagenet_normalised,
+    load_encoder,
+    resized_image,
+)
 
 REPORT_FILE = "align_report.json"
 CURVES_FILE = "sequence_similarity.png"

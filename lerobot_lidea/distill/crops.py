@@ -11,11 +11,11 @@ from __future__ import annotations
 import math
 
 import torch
-from torchvision.transforms import InterpolationMode, v2
+from torchvision.transforms import v2
 from torchvision.transforms.v2 import functional as TF
-from transformers.utils.constants import IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD
 
 from lerobot_lidea.distill.config import CropsConfig
+from lerobot_lidea.vision.dinov3 import IMAGENET_MEAN, IMAGENET_STD, RESAMPLING, encoder_input
 
 CropBox = tuple[int, int, int, int]  # top, left, height, width
 BLUR_KERNEL = 9
@@ -60,21 +60,6 @@ def roi_crop_box(
     return place(y0, y1, crop_h, height), place(x0, x1, crop_w, width), crop_h, crop_w
 
 
-def resized_image(image: torch.Tensor, size_hw: tuple[int, int]) -> torch.Tensor:
-    """Float [0, 1] image(s) ``(..., 3, H, W)`` resized to ``size_hw`` (bicubic, antialiased), in [0, 1]."""
-    return TF.resize(image, list(size_hw), InterpolationMode.BICUBIC, antialias=True).clamp(0.0, 1.0)
-
-
-def imagenet_normalised(image: torch.Tensor) -> torch.Tensor:
-    """Float [0, 1] image(s) ``(..., 3, H, W)`` normalised with the ImageNet mean and std (DINOv3's input)."""
-    return TF.normalize(image, IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD)
-
-
-def full_image(image: torch.Tensor, size_hw: tuple[int, int]) -> torch.Tensor:
-    """The whole float [0, 1] image resized to ``size_hw`` and ImageNet-normalised (what a teacher sees)."""
-    return imagenet_normalised(resized_image(image, size_hw))
-
-
 def normalised_xyxy(box: CropBox, image_hw: tuple[int, int]) -> torch.Tensor:
     """``(4,)`` box ``[x0, y0, x1, y1]`` as fractions of the image width/height."""
     top, left, crop_h, crop_w = box
@@ -114,15 +99,13 @@ class DistillViews:
                 v2.RandomGrayscale(p=cfg.grayscale_prob),
                 v2.RandomApply([v2.GaussianBlur(BLUR_KERNEL, BLUR_SIGMA)], p=blur_prob),
                 v2.RandomSolarize(threshold=0.5, p=solarize_prob),
-                v2.Normalize(IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD),
+                v2.Normalize(list(IMAGENET_MEAN), list(IMAGENET_STD)),
             ]
         )
 
     @staticmethod
     def _crop(image: torch.Tensor, box: CropBox, size: int) -> torch.Tensor:
-        cropped = TF.resized_crop(
-            image, *box, size=[size, size], interpolation=InterpolationMode.BICUBIC, antialias=True
-        )
+        cropped = TF.resized_crop(image, *box, size=[size, size], interpolation=RESAMPLING, antialias=True)
         return cropped.clamp(0.0, 1.0)
 
     def __call__(
@@ -158,7 +141,7 @@ class DistillViews:
 
         local_shape = (0, 3, self.cfg.local_size, self.cfg.local_size)
         return {
-            "teacher": full_image(teacher_image, self.cfg.teacher_size),
+            "teacher": encoder_input(teacher_image, self.cfg.teacher_size),
             "global_crops": torch.stack(global_crops),
             "global_boxes": torch.stack([normalised_xyxy(box, image_hw) for box in global_boxes]),
             "local_crops": torch.stack(local_crops) if local_crops else torch.zeros(local_shape),

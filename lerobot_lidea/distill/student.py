@@ -6,8 +6,8 @@ import torch
 from torch import nn
 from transformers import DINOv3ViTModel
 
-from lerobot_lidea.distill.encoders import encode
 from lerobot_lidea.distill.heads import PrototypeHeads
+from lerobot_lidea.vision.dinov3 import encode
 
 
 class DistillStudent(nn.Module):

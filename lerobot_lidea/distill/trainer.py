@@ -37,7 +37,7 @@ from tqdm.auto import tqdm
 from lerobot_lidea import __version__
 from lerobot_lidea.distill.config import DistillConfig
 from lerobot_lidea.distill.crops import DistillViews
-from lerobot_lidea.distill.encoders import encode, load_teacher, make_student, save_encoder
+from lerobot_lidea.distill.encoders import load_teacher, make_student
 from lerobot_lidea.distill.heads import PrototypeHeads, ema_update_
 from lerobot_lidea.distill.masking import make_ibot_masks
 from lerobot_lidea.distill.objective import DistillObjective, TeacherView, teacher_patch_targets
@@ -51,6 +51,7 @@ from lerobot_lidea.distill.pairs_dataset import (
     pair_image_keys,
 )
 from lerobot_lidea.distill.student import DistillStudent
+from lerobot_lidea.vision.dinov3 import encode, save_encoder
 
 logger = get_logger(__name__)  # logs on the main process only
 

@@ -13,11 +13,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from transformers import AutoConfig, DINOv3ViTConfig, DINOv3ViTModel
 
-from lerobot_lidea.distill.encoders import encode, load_encoder
 from lerobot_lidea.policy.configuration_lidea import RANDOM_INIT_BACKBONE
-
-IMAGENET_MEAN = (0.485, 0.456, 0.406)
-IMAGENET_STD = (0.229, 0.224, 0.225)
+from lerobot_lidea.vision.dinov3 import IMAGENET_MEAN, IMAGENET_STD, encode, load_encoder, random_dinov3
 
 
 def build_dinov3(
@@ -30,10 +27,7 @@ def build_dinov3(
     else:
         if not random_config:
             raise ValueError(f"--policy.{argument}={RANDOM_INIT_BACKBONE!r} needs `random_vision_config`")
-        config = DINOv3ViTConfig(**{"layerscale_value": 1.0, "key_bias": False, **random_config})
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            model = DINOv3ViTModel(config)
+        model = random_dinov3(random_config, seed)
     model.config.pos_embed_rescale = None  # no train-mode RoPE jitter: deterministic features
     return model
 

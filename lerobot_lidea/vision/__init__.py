@@ -1,0 +1,1 @@
+"""Image encoders shared by distillation and the policy (one DINOv3 module below both)."""
