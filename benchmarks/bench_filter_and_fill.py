@@ -1,12 +1,21 @@
-"""Per-frame cost of each filter-and-fill stage on simulated 640x480 and 1280x720 RGB-D frames, one core.
+"""Per-frame cost of filter-and-fill on simulated 640x480 and 1280x720 RGB-D frames, one core.
 
     python benchmarks/bench_filter_and_fill.py [--repeats 15]
 
-Frames come from the MuJoCo tabletop (robot frame and human frame of the ``stack`` task). Stages are timed
-separately on the same inputs, then end to end with ``filter_and_fill``; the baseline does the same job with
-Open3D (``create_from_rgbd_image``, ``crop``, ``voxel_down_sample``, and ``RaycastingScene.compute_distance``
-against the URDF's collision meshes posed by yourdfpy) plus NumPy for the mask and the fill. Prints a
-Markdown table (median ms over the repeats; points/s = unprojected points / end-to-end time).
+Frames come from the MuJoCo tabletop (robot frame and human frame of the ``stack`` task). End to end, per
+frame, in round-robin order within each repeat (so that load from other jobs hits all of them alike):
+
+- floor: a plain NumPy unprojection of the same depth to base-frame points (pixel grids precomputed), the
+  memory-bound minimum of any pipeline that reads the depth image;
+- ours: ``filter_and_fill`` (fused unproject -> hand mask -> crop -> voxel means, then robot filter, fill);
+- previous: the same stages unfused (``depth_to_points`` -> ``human_point_mask`` -> ``workspace_mask`` ->
+  ``voxel_downsample`` -> ``robot_mask`` -> ``fill_gripper``), i.e. ``filter_and_fill`` before the fusion;
+- Open3D: ``create_from_rgbd_image``, ``crop``, ``voxel_down_sample``, and
+  ``RaycastingScene.compute_distance`` against the URDF's collision meshes posed by yourdfpy, plus NumPy for
+  the mask and the fill.
+
+Then ours stage by stage on the same inputs. Prints a Markdown table: median ms over the repeats, and the
+median over repeats of the ratio to the floor of the same repeat.
 """
 
 import os
@@ -17,7 +26,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 import argparse  # noqa: E402
 import statistics  # noqa: E402
-import timeit  # noqa: E402
+import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -30,15 +39,17 @@ from lerobot_lidea.geometry import (  # noqa: E402
     FilterAndFillParams,
     GripperTemplate,
     RobotFilter,
-    crop_to_workspace,
     depth_to_points,
+    dilate_mask,
     fill_gripper,
     filter_and_fill,
+    hand_mask_from_array,
     human_point_mask,
     voxel_downsample,
     workspace_mask,
 )
 from lerobot_lidea.geometry.fill import robot_joint_vector  # noqa: E402
+from lerobot_lidea.geometry.voxel import depth_to_voxels  # noqa: E402
 from lerobot_lidea.sim.camera import D415Config  # noqa: E402
 from lerobot_lidea.sim.robot import DEFAULT_URDF  # noqa: E402
 from lerobot_lidea.sim.scene import SimConfig, TabletopSim  # noqa: E402
@@ -74,68 +85,107 @@ def render(width: int, height: int) -> dict[Embodiment, dict]:
     return frames
 
 
-def median_ms(fn: Callable[[], object], repeats: int) -> float:
-    fn()
-    return 1e3 * statistics.median(timeit.repeat(fn, number=1, repeat=repeats))
-
-
-def ours(
-    frames: dict, robot_filter: RobotFilter, template: GripperTemplate, repeats: int
-) -> dict[str, float]:
-    robot, human = frames[Embodiment.ROBOT], frames[Embodiment.HUMAN]
-    points, colors, pixels = depth_to_points(
-        robot["depth"], robot["K"], robot["T_base_cam"], robot["rgb"], return_pixel_indices=True
-    )
-    cropped, cropped_colors = crop_to_workspace(points, PARAMS.workspace_min, PARAMS.workspace_max, colors)
-    voxels, _ = voxel_downsample(cropped, PARAMS.voxel_size, cropped_colors)
-    q = robot_joint_vector(robot_filter, robot["joints"], robot["opening"])
-    times = {
-        "unproject": median_ms(
-            lambda: depth_to_points(
-                robot["depth"], robot["K"], robot["T_base_cam"], robot["rgb"], return_pixel_indices=True
-            ),
-            repeats,
-        ),
-        "crop": median_ms(
-            lambda: points.take(
-                np.flatnonzero(workspace_mask(points, PARAMS.workspace_min, PARAMS.workspace_max)), axis=0
-            ),
-            repeats,
-        ),
-        "voxel": median_ms(lambda: voxel_downsample(cropped, PARAMS.voxel_size, cropped_colors), repeats),
-        "human filter": median_ms(
-            lambda: human_point_mask(
-                pixels, human["hand_mask"], human["depth"].shape, PARAMS.hand_dilation_px
-            ),
-            repeats,
-        ),
-        "robot filter": median_ms(lambda: robot_filter.robot_mask(voxels, q), repeats),
-        "fill": median_ms(
-            lambda: fill_gripper(voxels, robot["T_base_tcp"], robot["opening"], template), repeats
-        ),
-    }
-    for stride in (1, 2):
-        params = FilterAndFillParams(pixel_stride=stride)
-        for embodiment, frame in frames.items():
-            name = f"total ({embodiment.name.lower()} frame{', pixel_stride 2' if stride == 2 else ''})"
-            times[name] = median_ms(
-                lambda frame=frame, embodiment=embodiment, params=params: filter_and_fill(
-                    frame["depth"],
-                    frame["K"],
-                    frame["T_base_cam"],
-                    frame["T_base_tcp"],
-                    frame["opening"],
-                    embodiment,
-                    rgb=frame["rgb"],
-                    joint_positions=frame["joints"],
-                    hand_mask=frame["hand_mask"],
-                    robot_filter=robot_filter,
-                    template=template,
-                    params=params,
-                ),
-                repeats,
-            )
+def timed(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
+    """Seconds per call of each function, called in turn within each repeat (after one warm-up call)."""
+    for fn in fns.values():
+        fn()
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
     return times
+
+
+class PlainUnprojection:
+    """The floor: every valid pixel to a base-frame point, in textbook NumPy (pixel grids precomputed)."""
+
+    def __init__(self, height: int, width: int):
+        self.v, self.u = np.indices((height, width), dtype=np.float32)
+
+    def __call__(self, frame: dict) -> np.ndarray:
+        depth, K = frame["depth"], frame["K"].astype(np.float32)
+        T = frame["T_base_cam"].astype(np.float32)
+        valid = np.isfinite(depth) & (depth > 0)
+        z = depth[valid]
+        x = (self.u[valid] - K[0, 2]) * z / K[0, 0]
+        y = (self.v[valid] - K[1, 2]) * z / K[1, 1]
+        return np.stack([x, y, z], axis=1) @ T[:3, :3].T + T[:3, 3]
+
+
+def ours(frame: dict, embodiment: Embodiment, robot_filter: RobotFilter, template: GripperTemplate, stride=1):
+    return filter_and_fill(
+        frame["depth"],
+        frame["K"],
+        frame["T_base_cam"],
+        frame["T_base_tcp"],
+        frame["opening"],
+        embodiment,
+        rgb=frame["rgb"],
+        joint_positions=frame["joints"],
+        hand_mask=frame["hand_mask"],
+        robot_filter=robot_filter,
+        template=template,
+        params=FilterAndFillParams(pixel_stride=stride),
+    )
+
+
+def previous(frame: dict, embodiment: Embodiment, robot_filter: RobotFilter, template: GripperTemplate):
+    """filter_and_fill before the fusion: the same stages, each over the whole (N, 3) cloud."""
+    points, colors, pixels = depth_to_points(
+        frame["depth"], frame["K"], frame["T_base_cam"], frame["rgb"], return_pixel_indices=True
+    )
+    keep = workspace_mask(points, PARAMS.workspace_min, PARAMS.workspace_max)
+    if embodiment is Embodiment.HUMAN:
+        keep &= ~human_point_mask(pixels, frame["hand_mask"], frame["depth"].shape, PARAMS.hand_dilation_px)
+    rows = np.flatnonzero(keep)
+    points, colors = voxel_downsample(points.take(rows, axis=0), PARAMS.voxel_size, colors.take(rows, axis=0))
+    if embodiment is Embodiment.ROBOT:
+        q = robot_joint_vector(robot_filter, frame["joints"], frame["opening"])
+        rows = np.flatnonzero(~robot_filter.robot_mask(points, q))
+        points, colors = points.take(rows, axis=0), colors.take(rows, axis=0)
+    return fill_gripper(points, frame["T_base_tcp"], frame["opening"], template, colors, PARAMS.gripper_color)
+
+
+def stage_times(
+    frames: dict, floor: PlainUnprojection, robot_filter: RobotFilter, template: GripperTemplate, repeats: int
+) -> dict:
+    """Our stages alone on the robot frame (the hand mask on the human frame), with the floor among them."""
+    robot, human = frames[Embodiment.ROBOT], frames[Embodiment.HUMAN]
+    voxels = depth_to_voxels(
+        robot["depth"],
+        robot["K"],
+        robot["T_base_cam"],
+        PARAMS.workspace_min,
+        PARAMS.workspace_max,
+        PARAMS.voxel_size,
+        rgb=robot["rgb"],
+    ).points
+    q = robot_joint_vector(robot_filter, robot["joints"], robot["opening"])
+    return timed(
+        {
+            "floor": lambda: floor(robot),
+            "unproject only (depth_to_points, rgb)": lambda: depth_to_points(
+                robot["depth"], robot["K"], robot["T_base_cam"], robot["rgb"]
+            ),
+            "fused unproject+crop+voxel (depth_to_voxels, rgb)": lambda: depth_to_voxels(
+                robot["depth"],
+                robot["K"],
+                robot["T_base_cam"],
+                PARAMS.workspace_min,
+                PARAMS.workspace_max,
+                PARAMS.voxel_size,
+                rgb=robot["rgb"],
+            ),
+            "hand mask dilation": lambda: dilate_mask(
+                hand_mask_from_array(human["hand_mask"]), PARAMS.hand_dilation_px
+            ),
+            f"robot filter ({len(voxels)} voxels)": lambda: robot_filter.robot_mask(voxels, q),
+            "fill": lambda: fill_gripper(voxels, robot["T_base_tcp"], robot["opening"], template),
+        },
+        repeats,
+    )
 
 
 class Open3DBaseline:
@@ -193,29 +243,6 @@ class Open3DBaseline:
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
         return cv2.dilate(frame["hand_mask"].astype(np.uint8), kernel).astype(bool)
 
-    def times(self, frames: dict, repeats: int) -> dict[str, float]:
-        robot = frames[Embodiment.ROBOT]
-        cloud = self.unproject(robot, robot["depth"])
-        cropped = cloud.crop(self.box)
-        voxels = np.asarray(cropped.voxel_down_sample(PARAMS.voxel_size).points, dtype=np.float32)
-        times = {
-            "unproject": median_ms(lambda: self.unproject(robot, robot["depth"]), repeats),
-            "crop": median_ms(lambda: cloud.crop(self.box), repeats),
-            "voxel": median_ms(lambda: cropped.voxel_down_sample(PARAMS.voxel_size), repeats),
-            "human filter": median_ms(lambda: self.dilated_mask(frames[Embodiment.HUMAN]), repeats),
-            "robot filter": median_ms(
-                lambda: self.robot_distance_scene(robot).compute_distance(o3d.core.Tensor(voxels)), repeats
-            ),
-            "fill": median_ms(
-                lambda: fill_gripper(voxels, robot["T_base_tcp"], robot["opening"], self.template), repeats
-            ),
-        }
-        for embodiment, frame in frames.items():
-            times[f"total ({embodiment.name.lower()} frame)"] = median_ms(
-                lambda frame=frame, embodiment=embodiment: self(frame, embodiment), repeats
-            )
-        return times
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -224,22 +251,48 @@ def main() -> None:
     robot_filter = RobotFilter.from_urdf(DEFAULT_URDF, margin=MARGIN)
     template = GripperTemplate(spacing=PARAMS.voxel_size)
     baseline = Open3DBaseline(template)
-    print("| frame | stage | ours (ms) | Open3D baseline (ms) | speed-up |")
-    print("|---|---|---:|---:|---:|")
+    print("| frame | path | ms per frame (median) | x floor (median) |")
+    print("|---|---|---:|---:|")
     for width, height in ((640, 480), (1280, 720)):
         frames = render(width, height)
-        ours_ms = ours(frames, robot_filter, template, args.repeats)
-        baseline_ms = baseline.times(frames, args.repeats)
-        for stage, ms in ours_ms.items():
-            base = baseline_ms.get(stage.replace(", pixel_stride 2", ""))
-            print(f"| {width}x{height} | {stage} | {ms:.2f} | {base:.2f} | {base / ms:.1f}x |")
+        floor = PlainUnprojection(height, width)
+        rows: dict[str, list[float]] = {}
+        for embodiment, frame in frames.items():
+            name = embodiment.name.lower()
+            same = (
+                ours(frame, embodiment, robot_filter, template),
+                previous(frame, embodiment, robot_filter, template),
+            )
+            np.testing.assert_array_equal(same[0].points, same[1][0])  # the fusion changes no voxel
+            np.testing.assert_array_equal(same[0].colors, same[1][1])
+            fns = {
+                f"floor: plain NumPy unprojection ({name} frame)": lambda frame=frame, floor=floor: floor(
+                    frame
+                ),
+                f"ours: filter_and_fill ({name} frame)": lambda frame=frame, e=embodiment: ours(
+                    frame, e, robot_filter, template
+                ),
+                f"ours, pixel_stride 2 ({name} frame)": lambda frame=frame, e=embodiment: ours(
+                    frame, e, robot_filter, template, stride=2
+                ),
+                f"previous: unfused stages ({name} frame)": lambda frame=frame, e=embodiment: previous(
+                    frame, e, robot_filter, template
+                ),
+                f"Open3D baseline ({name} frame)": lambda frame=frame, e=embodiment: baseline(frame, e),
+            }
+            rows.update(timed(fns, args.repeats))
+        stages = stage_times(frames, floor, robot_filter, template, args.repeats)
+        stage_floor = np.array(stages.pop("floor"))
+        for name, times in {**rows, **{f"stage: {k}": v for k, v in stages.items()}}.items():
+            own_floor = (
+                np.array(rows[f"floor: plain NumPy unprojection ({name.rsplit('(', 1)[1]}"])
+                if name.endswith(" frame)")
+                else stage_floor
+            )
+            ratio = statistics.median(np.array(times) / own_floor)
+            print(f"| {width}x{height} | {name} | {1e3 * statistics.median(times):.2f} | {ratio:.2f}x |")
         num_points = int(np.count_nonzero(frames[Embodiment.ROBOT]["depth"] > 0))
-        robot_total = ours_ms["total (robot frame)"]
-        print(
-            f"| {width}x{height} | points/s (robot frame, {num_points} valid pixels) | "
-            f"{num_points / robot_total * 1e3 / 1e6:.1f} M | "
-            f"{num_points / baseline_ms['total (robot frame)'] * 1e3 / 1e6:.1f} M | |"
-        )
+        print(f"| {width}x{height} | (valid pixels per frame) | {num_points} | |")
 
 
 if __name__ == "__main__":

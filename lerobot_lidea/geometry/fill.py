@@ -5,7 +5,9 @@
 Pipeline for one RGB-D frame, all in the robot base frame: unproject the depth -> drop hand/arm pixels (human
 frames) -> crop to the workspace box -> voxel-downsample -> drop points within the margin of the robot's links
 (robot frames, forward kinematics of the joint positions) -> add the virtual gripper at the TCP pose.
-The human filter runs before the voxel grid because it needs each point's pixel.
+The first four stages run fused in one pass over the pixels (``voxel.depth_to_voxels``, the same voxels as
+``depth_to_points`` -> ``workspace_mask`` -> ``voxel_downsample``); the robot filter then tests the voxel
+means. The human filter runs before the voxel grid because it needs each point's pixel.
 """
 
 from __future__ import annotations
@@ -18,7 +20,6 @@ import numpy as np
 from lerobot_lidea.dataset.contract import JOINT_NAMES, NUM_JOINTS, Embodiment
 from lerobot_lidea.geometry.gripper_template import GripperTemplate, check_opening
 from lerobot_lidea.geometry.human_mask import dilate_mask, hand_mask_from_array
-from lerobot_lidea.geometry.unproject import depth_to_points, workspace_mask
 from lerobot_lidea.geometry.validation import (
     ArrayLike,
     check_embodiment,
@@ -29,7 +30,7 @@ from lerobot_lidea.geometry.validation import (
     check_rigid_transform,
     to_numpy,
 )
-from lerobot_lidea.geometry.voxel import voxel_downsample
+from lerobot_lidea.geometry.voxel import depth_to_voxels
 
 if TYPE_CHECKING:
     from lerobot_lidea.geometry.robot_filter import RobotFilter
@@ -174,34 +175,32 @@ def filter_and_fill(
     T_base_tcp = check_rigid_transform(T_base_tcp, "T_base_tcp")
     opening = check_opening(opening)
     depth = np.asarray(to_numpy(depth, "depth"))
-    image_shape = depth.shape[:2]
-    stride = params.pixel_stride
-    human_pixels = None
+    excluded_pixels = None
     if embodiment is Embodiment.HUMAN and params.filter_human:
         if hand_mask is None:
             raise ValueError(
                 "hand_mask is required to filter a human frame (or set params.filter_human=False)"
             )
         mask = hand_mask_from_array(hand_mask)
-        check_image_shape(mask, "hand_mask", *image_shape)
-        human_pixels = dilate_mask(mask, params.hand_dilation_px)[::stride, ::stride]
-    if stride > 1:
-        depth, K = depth[::stride, ::stride], subsample_camera(K, stride)
-        rgb = None if rgb is None else to_numpy(rgb, "rgb")[::stride, ::stride]
-    unprojected = depth_to_points(depth, K, T_base_cam, rgb=rgb, return_pixel_indices=True)
-    points, colors, pixel_indices = unprojected if rgb is not None else (unprojected[0], None, unprojected[1])
-    counts = {"unprojected": len(points)}
-
-    keep = workspace_mask(points, params.workspace_min, params.workspace_max)
-    if human_pixels is not None:
-        human = human_pixels.reshape(-1)[pixel_indices]
-        counts["human_filtered"] = counts["unprojected"] - int(human.sum())
-        keep &= ~human
-    points, colors = _take(keep, points, colors)
-    counts["cropped"] = len(points)
-
-    downsampled = voxel_downsample(points, params.voxel_size, colors)
-    points, colors = downsampled if colors is not None else (downsampled, None)
+        check_image_shape(mask, "hand_mask", *depth.shape[:2])
+        excluded_pixels = dilate_mask(mask, params.hand_dilation_px)
+    # Unproject -> drop hand pixels -> crop -> voxel means, in one pass over the (strided) pixels.
+    voxels = depth_to_voxels(
+        depth,
+        K,
+        T_base_cam,
+        params.workspace_min,
+        params.workspace_max,
+        params.voxel_size,
+        rgb=rgb,
+        excluded_pixels=excluded_pixels,
+        pixel_stride=params.pixel_stride,
+    )
+    points, colors = voxels.points, voxels.colors
+    counts = {"unprojected": voxels.num_valid}
+    if excluded_pixels is not None:
+        counts["human_filtered"] = voxels.num_valid - voxels.num_excluded
+    counts["cropped"] = voxels.num_cropped
     counts["voxelized"] = len(points)
 
     if embodiment is Embodiment.ROBOT and params.filter_robot:
