@@ -39,6 +39,10 @@ _EXPORTS = {
     "workspace_mask": "lerobot_lidea.geometry.unproject",
     "check_intrinsics": "lerobot_lidea.geometry.validation",
     "check_rigid_transform": "lerobot_lidea.geometry.validation",
+    "DepthVoxels": "lerobot_lidea.geometry.voxel",
+    "BatchedVoxels": "lerobot_lidea.geometry.voxel",
+    "depth_to_voxels": "lerobot_lidea.geometry.voxel",
+    "depth_to_voxels_batched": "lerobot_lidea.geometry.voxel",
     "voxel_downsample": "lerobot_lidea.geometry.voxel",
 }
 __all__ = sorted(_EXPORTS)
