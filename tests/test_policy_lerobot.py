@@ -193,7 +193,10 @@ def test_human_sampling_ratio_reweights_the_per_sample_loss(prepared):
     assert ids.tolist() == [0, 0, 1]
     torch.testing.assert_close(weighted, unweighted * mixing_weights(ids, 0.8))
     assert (weighted[2] / unweighted[2]).item() == pytest.approx(0.8 * 3)
-    assert info["human_fraction"] == pytest.approx(1 / 3) and {"loss_human", "loss_robot"} <= set(info)
+    assert info["human_fraction"] == pytest.approx(1 / 3)
+    # The same keys on every batch (ranks reduce metrics key by key); the parts add up to the mean loss.
+    assert info["loss_human_part"] == pytest.approx(unweighted[2].item() / 3, rel=1e-5)
+    assert info["loss_human_part"] + info["loss_robot_part"] == pytest.approx(unweighted.mean().item(), rel=1e-5)
 
 
 @pytest.mark.parametrize(

@@ -111,6 +111,9 @@ class LideaConfig(PreTrainedConfig):
     # Spacing of the virtual gripper's surface samples; None = `voxel_size` (one sample per voxel). A coarser
     # spacing keeps the gripper from outnumbering the objects' voxels in a low-resolution cloud.
     gripper_point_spacing: float | None = None
+    # Training only: a folder of precomputed background clouds (lerobot_lidea.processors.cloud_cache) that
+    # training batches read instead of filtering their frames; built with the settings above.
+    hybrid_cloud_cache: str | None = None
 
     # Dense 2D encoder (frozen DINOv3, routed by embodiment).
     vision_backbone: str = "facebook/dinov3-vitb16-pretrain-lvd1689m"
@@ -226,6 +229,8 @@ class LideaConfig(PreTrainedConfig):
                 "`gripper_point_spacing` must be > 0 m or None (= voxel_size), "
                 f"got {self.gripper_point_spacing}."
             )
+        if self.hybrid_cloud_cache is not None and not self.hybrid_cloud_cache.strip():
+            raise ValueError("`hybrid_cloud_cache` must be a cache folder or None, got an empty string.")
         if any(s % self.patch_size for s in self.image_size):
             raise ValueError(
                 f"`image_size` {self.image_size} must be a multiple of the patch size {self.patch_size}."

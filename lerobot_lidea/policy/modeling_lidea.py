@@ -331,12 +331,15 @@ class LideaPolicy(PreTrainedPolicy):
         )
         per_sample, info = self.model.compute_loss(batch)
         weighted = per_sample * mixing_weights(ids, self.config.human_sampling_ratio)
-        is_human = ids == int(Embodiment.HUMAN)
+        is_human = (ids == int(Embodiment.HUMAN)).to(per_sample.dtype)
+        unweighted = per_sample.detach()
+        # Every batch reports the same keys (ranks reduce metrics key by key): each embodiment's share of the
+        # unweighted mean loss; averaged over steps, share / human_fraction is that embodiment's mean loss.
         info = {
             **info,
-            "human_fraction": float(is_human.float().mean()),
-            **({"loss_human": float(per_sample.detach()[is_human].mean())} if is_human.any() else {}),
-            **({"loss_robot": float(per_sample.detach()[~is_human].mean())} if (~is_human).any() else {}),
+            "human_fraction": float(is_human.mean()),
+            "loss_human_part": float((unweighted * is_human).mean()),
+            "loss_robot_part": float((unweighted * (1 - is_human)).mean()),
         }
         loss = weighted if reduction == "none" else weighted.mean()
         info["loss"] = float(weighted.detach().mean())

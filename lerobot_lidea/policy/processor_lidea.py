@@ -7,12 +7,13 @@ Pre-processor (standard step names kept, so LeRobot's CLI overrides apply):
 Post-processor: unnormalizer_processor → device_processor (cpu). The policy already returns metres.
 
 Training and deployment run this same pipeline, so the point cloud and the features are built by one code
-path.
+path. The caches (``dense_feature_cache``, ``hybrid_cloud_cache``) are read only by batches that carry the
+dataset's frame ``index``, i.e. training batches.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 from lerobot.processor import PolicyAction, PolicyProcessorPipeline
@@ -20,11 +21,20 @@ from lerobot.processor.factory import make_default_policy_processor_steps, make_
 
 from lerobot_lidea.policy.configuration_lidea import LideaConfig
 from lerobot_lidea.policy.dense_features_step import DenseFeaturesProcessorStep
+from lerobot_lidea.processors.cloud_cache import dataset_fingerprint
 from lerobot_lidea.processors.filter_and_fill import FilterAndFillProcessorStep
 from lerobot_lidea.robot.processor_raw_observation import FlexivRawObservationStep
 
+if TYPE_CHECKING:
+    from lerobot.datasets import LeRobotDatasetMetadata
 
-def make_filter_and_fill_step(config: LideaConfig) -> FilterAndFillProcessorStep:
+
+def make_filter_and_fill_step(
+    config: LideaConfig, training: bool = True, dataset_meta: LeRobotDatasetMetadata | None = None
+) -> FilterAndFillProcessorStep:
+    """``training=False`` leaves out the hybrid-cloud cache; with ``dataset_meta`` (the training dataset's)
+    the cache must have been built from that dataset."""
+    cache = config.hybrid_cloud_cache if training else None
     return FilterAndFillProcessorStep(
         camera=config.camera,
         depth_unit=config.depth_unit,
@@ -38,6 +48,8 @@ def make_filter_and_fill_step(config: LideaConfig) -> FilterAndFillProcessorStep
         filter_robot=config.filter_robot,
         filter_human=config.filter_human,
         fill_gripper=config.fill_gripper,
+        hybrid_cloud_cache=cache,
+        cache_dataset=dataset_fingerprint(dataset_meta) if cache and dataset_meta is not None else None,
     )
 
 
@@ -60,18 +72,24 @@ def make_dense_features_step(config: LideaConfig, training: bool = True) -> Dens
 
 
 def make_lidea_pre_post_processors(
-    config: LideaConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None
+    config: LideaConfig,
+    dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
+    dataset_meta: LeRobotDatasetMetadata | None = None,
 ) -> tuple[
     PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
+    """``dataset_meta`` defaults to the metadata ``make_policy`` attached to ``config`` (lerobot-train)."""
     steps = make_default_policy_processor_steps(config, dataset_stats)
+    dataset_meta = (
+        dataset_meta if dataset_meta is not None else getattr(config, "_runtime_dataset_meta", None)
+    )
     input_steps = [
         steps.rename_observations,
         steps.add_batch_dim,
         # Live Flexiv observations (lerobot-rollout) carry one flat raw state: split into the contract keys.
         FlexivRawObservationStep(camera=config.camera),
-        make_filter_and_fill_step(config),
+        make_filter_and_fill_step(config, dataset_meta=dataset_meta),
         steps.to_device,
         steps.normalize,
         make_dense_features_step(config),

@@ -3,11 +3,18 @@
 Place it after ``to_batch_processor`` and before ``device_processor`` / ``normalizer_processor`` in the
 policy preprocessor: it needs the raw (unnormalised) ``observation.state`` and computes on the CPU. The same
 step runs in training (batches from LeRobotDataset) and deployment (one observation, batched or not).
+
+With ``hybrid_cloud_cache`` set (:mod:`lerobot_lidea.processors.cloud_cache`), a batch that carries the
+dataset's global frame ``index`` (training) reads each frame's background cloud (everything before the gripper
+fill) from that cache; the virtual gripper is still filled from the batch's ``observation.state`` and the
+cloud packed as in the live path, so the output is identical. Observations without ``index`` (deployment,
+``lerobot-eval``) always run :func:`~lerobot_lidea.geometry.fill.filter_and_fill`.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import hashlib
+from dataclasses import asdict, dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -17,14 +24,16 @@ import torch
 from lerobot.configs import PipelineFeatureType, PolicyFeature
 from lerobot.configs.types import FeatureType
 from lerobot.configs.video import DEPTH_METER_UNIT, DEPTH_MILLIMETER_UNIT
-from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry
+from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry, TransitionKey
 
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.contract import Embodiment
 from lerobot_lidea.geometry.fill import FilterAndFillParams, HybridCloud, filter_and_fill
+from lerobot_lidea.geometry.fill import fill_gripper as fill_gripper_points
 from lerobot_lidea.geometry.gripper_template import GripperTemplate
 from lerobot_lidea.geometry.rotations import tcp_vector_to_pose
 from lerobot_lidea.geometry.validation import check_embodiment
+from lerobot_lidea.processors.cloud_cache import CACHE_FORMAT, HybridCloudCache
 
 if TYPE_CHECKING:
     from lerobot_lidea.geometry.robot_filter import RobotFilter
@@ -81,7 +90,8 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
     the robot filter's margin; workspace box and voxel size in metres; ``hand_dilation_px`` grows the hand
     mask; ``pixel_stride`` unprojects every n-th pixel (faster, ~same voxels when the pixel footprint times n
     stays below the voxel size); ``filter_robot`` / ``filter_human`` / ``fill_gripper`` switch stages off for
-    ablations.
+    ablations. ``hybrid_cloud_cache`` (a cache folder) and ``cache_dataset`` (the training dataset's
+    fingerprint, which the cache must match; None = not checked) are set for training only.
     """
 
     camera: str = contract.DEFAULT_CAMERA
@@ -99,6 +109,8 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
     filter_robot: bool = True
     filter_human: bool = True
     fill_gripper: bool = True
+    hybrid_cloud_cache: str | None = None
+    cache_dataset: dict[str, Any] | None = None
 
     def __post_init__(self):
         if self.depth_unit not in DEPTH_SCALE_TO_M:
@@ -135,19 +147,46 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
         self._robot_filter = (
             load_robot_filter(self.robot_description, self.robot_margin) if self.filter_robot else None
         )
+        self._cache: HybridCloudCache | None = None
+
+    @property
+    def cache(self) -> HybridCloudCache | None:
+        """The hybrid-cloud cache, opened on first use (deployment has no frame index and never opens it)."""
+        if self.hybrid_cloud_cache and self._cache is None:
+            self._cache = HybridCloudCache(
+                self.hybrid_cloud_cache, self.cache_signature(), self.cache_dataset
+            )
+        return self._cache
+
+    def cache_signature(self) -> dict[str, Any]:
+        """What determines a frame's background cloud (every stage before the gripper fill): a cache is only
+        valid for the same signature. The gripper spacing/colour, ``fill_gripper`` and ``max_points`` act
+        after the cache and are free to differ."""
+        description = None
+        if self.filter_robot:
+            description = hashlib.sha256(resolve_robot_description(self.robot_description).read_bytes())
+        return {
+            "format": CACHE_FORMAT,
+            "camera": self.camera,
+            "depth_unit": self.depth_unit,
+            "robot_description_sha256": description.hexdigest() if description else None,
+            "robot_margin": float(self.robot_margin) if self.filter_robot else None,
+            "workspace_min": self.workspace_min,
+            "workspace_max": self.workspace_max,
+            "voxel_size": float(self.voxel_size),
+            "hand_dilation_px": self.hand_dilation_px if self.filter_human else None,
+            "pixel_stride": self.pixel_stride,
+            "filter_robot": self.filter_robot,
+            "filter_human": self.filter_human,
+        }
 
     def _required(self, observation: dict[str, Any], key: str, why: str) -> torch.Tensor:
         if key not in observation:
             raise KeyError(f"lidea_filter_and_fill needs {key!r} in the observation ({why})")
         return observation[key]
 
-    def _frame_cloud(self, observation: dict[str, torch.Tensor], b: int) -> HybridCloud:
-        """Filter-and-fill sample ``b`` of a batched observation."""
-        cam = self.camera
-        depth = self._required(observation, contract.depth_key(cam), "depth image")[b]
-        rgb = self._required(observation, contract.rgb_key(cam), "colour image")[b]
-        K = self._required(observation, contract.intrinsics_key(cam), "camera intrinsics")[b]
-        T_base_cam = self._required(observation, contract.extrinsics_key(cam), "camera extrinsics")[b]
+    def _tcp(self, observation: dict[str, torch.Tensor], b: int) -> tuple[np.ndarray, float]:
+        """TCP pose (4, 4) and gripper width (m, clipped to the stroke) of sample ``b``."""
         state = observation[contract.STATE_KEY][b].detach().cpu().double().numpy()
         T_base_tcp, opening = tcp_vector_to_pose(state)
         opening = float(opening)
@@ -157,6 +196,18 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
                 f"{contract.STATE_KEY}[{b}] gripper width (last value) must be in [0, {stroke}] m, the 2F-85 "
                 f"stroke, got {opening!r}"
             )
+        return T_base_tcp, float(np.clip(opening, 0.0, stroke))
+
+    def _frame_cloud(
+        self, observation: dict[str, torch.Tensor], b: int, params: FilterAndFillParams
+    ) -> HybridCloud:
+        """Filter-and-fill sample ``b`` of a batched observation."""
+        cam = self.camera
+        depth = self._required(observation, contract.depth_key(cam), "depth image")[b]
+        rgb = self._required(observation, contract.rgb_key(cam), "colour image")[b]
+        K = self._required(observation, contract.intrinsics_key(cam), "camera intrinsics")[b]
+        T_base_cam = self._required(observation, contract.extrinsics_key(cam), "camera extrinsics")[b]
+        T_base_tcp, opening = self._tcp(observation, b)
         embodiment = observation.get(contract.EMBODIMENT_KEY)
         embodiment = (
             Embodiment.ROBOT
@@ -179,15 +230,34 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
             K.detach().cpu().numpy(),
             T_base_cam.detach().cpu().numpy(),
             T_base_tcp,
-            float(np.clip(opening, 0.0, contract.GRIPPER_STROKE_M)),
+            opening,
             embodiment,
             rgb=rgb.detach().cpu().float().permute(1, 2, 0).numpy(),
             joint_positions=joints,
             hand_mask=hand_mask,
             robot_filter=self._robot_filter,
             template=self._template,
-            params=self._params,
+            params=params,
         )
+
+    def background_cloud(self, observation: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        """Points (N, 3) and colours (N, 3) float32 of one unbatched frame without the virtual gripper: what
+        the hybrid-cloud cache stores."""
+        batched = {k: v.unsqueeze(0) if isinstance(v, torch.Tensor) else v for k, v in observation.items()}
+        self._required(batched, contract.STATE_KEY, "TCP pose and gripper width")
+        cloud = self._frame_cloud(batched, 0, replace(self._params, fill=False))
+        return cloud.points.astype(np.float32, copy=False), cloud.colors.astype(np.float32, copy=False)
+
+    def _cached_cloud(self, observation: dict[str, torch.Tensor], b: int, row: int) -> HybridCloud:
+        """Sample ``b``'s cached background (frame ``row``), filled with the gripper of its state."""
+        points, colors = self.cache.background(row)
+        num_background = len(points)
+        if self.fill_gripper:
+            T_base_tcp, opening = self._tcp(observation, b)
+            points, colors = fill_gripper_points(
+                points, T_base_tcp, opening, self._template, colors, self._params.gripper_color
+            )
+        return HybridCloud(points, colors, is_gripper=np.arange(len(points)) >= num_background)
 
     def _pack(self, cloud: HybridCloud) -> np.ndarray:
         """(max_points, 6) padded xyz+rgb; subsamples the background if the cloud is too large."""
@@ -211,7 +281,13 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
             k: v.unsqueeze(0) if unbatched and isinstance(v, torch.Tensor) else v
             for k, v in observation.items()
         }
-        clouds = [self._frame_cloud(batched, b) for b in range(batched[contract.STATE_KEY].shape[0])]
+        index = (self.transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}).get("index")
+        samples = range(batched[contract.STATE_KEY].shape[0])
+        if index is not None and self.cache is not None:
+            rows = torch.as_tensor(index).reshape(-1).tolist()
+            clouds = [self._cached_cloud(batched, b, rows[b]) for b in samples]
+        else:
+            clouds = [self._frame_cloud(batched, b, self._params) for b in samples]
         pointcloud = torch.from_numpy(np.stack([self._pack(c) for c in clouds])).to(state.device)
         mask = torch.zeros(pointcloud.shape[:2], dtype=torch.bool, device=state.device)
         for b, cloud in enumerate(clouds):
