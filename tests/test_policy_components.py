@@ -231,3 +231,32 @@ def test_chunk_ensembler_combines_overlapping_chunks(mode, expected):
     ensembler.reset()
     with pytest.raises(RuntimeError, match="add"):
         ensembler.pop_action()
+
+
+@pytest.mark.parametrize("film_scale", [True, False])
+def test_sampling_unet_path_equals_the_lerobot_unet_forward_at_every_ddim_step(film_scale):
+    """``denoise`` (FiLM embeddings precomputed for the whole chunk) must stay LeRobot's U-Net ``forward``."""
+    from types import SimpleNamespace
+
+    from lerobot.policies.diffusion.modeling_diffusion import DiffusionConditionalUnet1d
+
+    from lerobot_lidea.policy.diffusion_head import denoise, film_embeddings
+
+    config = SimpleNamespace(
+        action_feature=SimpleNamespace(shape=(10,)),
+        down_dims=(16, 32),
+        kernel_size=5,
+        n_groups=4,
+        diffusion_step_embed_dim=8,
+        use_film_scale_modulation=film_scale,
+        gradient_checkpointing=False,
+    )
+    torch.manual_seed(0)
+    unet = DiffusionConditionalUnet1d(config, global_cond_dim=12).eval()
+    cond, sample = torch.randn(3, 12), torch.randn(3, 16, 10)
+    timesteps = torch.tensor([95, 60, 30, 0])
+    films = film_embeddings(unet, cond, timesteps)
+    with torch.no_grad():
+        for i, t in enumerate(timesteps):
+            expected = unet(sample, torch.full((3,), int(t)), global_cond=cond)
+            torch.testing.assert_close(denoise(unet, sample, [film[i] for film in films]), expected)

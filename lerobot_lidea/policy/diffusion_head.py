@@ -2,6 +2,11 @@
 diffusers' ``DDIMScheduler`` for both training and sampling (RISE-2: 100 training timesteps, squared-cosine
 betas, sample clipping, epsilon prediction, 20 "leading" inference steps, eta 0). Loss: plain MSE over the
 whole chunk.
+
+Sampling evaluates the same U-Net through ``denoise``: the FiLM embeddings of every residual block depend only
+on the timestep and the condition, so they are computed once per chunk for all DDIM steps (one batched Linear
+per block), and the per-step convolutions run as functional calls (no module dispatch); the outputs equal the
+module's ``forward`` within float rounding.
 """
 
 from __future__ import annotations
@@ -9,10 +14,66 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from diffusers.schedulers.scheduling_ddim import DDIMScheduler
-from lerobot.policies.diffusion.modeling_diffusion import DiffusionConditionalUnet1d
+from lerobot.policies.diffusion.modeling_diffusion import (
+    DiffusionConditionalResidualBlock1d,
+    DiffusionConditionalUnet1d,
+    DiffusionConv1dBlock,
+)
 from torch import Tensor, nn
 
 from lerobot_lidea.policy.configuration_lidea import LideaConfig
+
+
+def residual_blocks(unet: DiffusionConditionalUnet1d) -> list[DiffusionConditionalResidualBlock1d]:
+    """The U-Net's FiLM-conditioned residual blocks in forward order (down, mid, up)."""
+    down = [block for resnet, resnet2, _ in unet.down_modules for block in (resnet, resnet2)]
+    up = [block for resnet, resnet2, _ in unet.up_modules for block in (resnet, resnet2)]
+    return [*down, *unet.mid_modules, *up]
+
+
+def film_embeddings(unet: DiffusionConditionalUnet1d, cond: Tensor, timesteps: Tensor) -> list[Tensor]:
+    """Per residual block (forward order), its FiLM embedding (S, B, C, 1) at each of the S ``timesteps``
+    for the (B, cond_dim) global condition."""
+    num_steps, batch_size = len(timesteps), len(cond)
+    steps = timesteps.to(cond.device).repeat_interleave(batch_size)
+    feature = torch.cat([unet.diffusion_step_encoder(steps), cond.repeat(num_steps, 1)], dim=-1)
+    return [block.cond_encoder(feature).view(num_steps, batch_size, -1, 1) for block in residual_blocks(unet)]
+
+
+def _conv_block(block: DiffusionConv1dBlock, x: Tensor) -> Tensor:
+    """Conv1d → GroupNorm → Mish, functionally."""
+    conv, norm, _ = block.block
+    x = F.conv1d(x, conv.weight, conv.bias, conv.stride, conv.padding)
+    return F.mish(torch.group_norm(x, norm.num_groups, norm.weight, norm.bias, norm.eps))
+
+
+def _residual_block(block: DiffusionConditionalResidualBlock1d, x: Tensor, film: Tensor) -> Tensor:
+    """``DiffusionConditionalResidualBlock1d.forward`` with its FiLM embedding (B, C, 1) given."""
+    out = _conv_block(block.conv1, x)
+    if block.use_film_scale_modulation:
+        out = film[:, : block.out_channels] * out + film[:, block.out_channels :]
+    else:
+        out = out + film
+    out = _conv_block(block.conv2, out)
+    residual = block.residual_conv
+    return out + (x if isinstance(residual, nn.Identity) else F.conv1d(x, residual.weight, residual.bias))
+
+
+def denoise(unet: DiffusionConditionalUnet1d, sample: Tensor, films: list[Tensor]) -> Tensor:
+    """``unet(sample, t, global_cond)`` (B, T, A) for one timestep, given its per-block FiLM embeddings."""
+    x = sample.transpose(1, 2)
+    film = iter(films)
+    skips = []
+    for resnet, resnet2, downsample in unet.down_modules:
+        x = _residual_block(resnet2, _residual_block(resnet, x, next(film)), next(film))
+        skips.append(x)
+        x = downsample(x)
+    for block in unet.mid_modules:
+        x = _residual_block(block, x, next(film))
+    for resnet, resnet2, upsample in unet.up_modules:
+        x = torch.cat((x, skips.pop()), dim=1)
+        x = upsample(_residual_block(resnet2, _residual_block(resnet, x, next(film)), next(film)))
+    return unet.final_conv(x).transpose(1, 2)
 
 
 class DiffusionActionHead(nn.Module):
@@ -58,8 +119,8 @@ class DiffusionActionHead(nn.Module):
             else noise
         )
         self.scheduler.set_timesteps(self.num_inference_steps, device=cond.device)
-        for t in self.scheduler.timesteps:
-            timestep = torch.full((len(cond),), int(t), device=cond.device, dtype=torch.long)
-            model_output = self.unet(sample, timestep, global_cond=cond)
+        films = film_embeddings(self.unet, cond, self.scheduler.timesteps)
+        for i, t in enumerate(self.scheduler.timesteps):
+            model_output = denoise(self.unet, sample, [film[i] for film in films])
             sample = self.scheduler.step(model_output, t, sample, generator=generator).prev_sample
         return sample

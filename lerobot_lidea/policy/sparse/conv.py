@@ -8,24 +8,28 @@ At input tensor stride ``s`` and dilation ``d`` an odd kernel of size ``k`` read
 kernel).
 
 The kernel map lists, per offset, the (input row, output row) pairs of occupied neighbours (sort +
-searchsorted on 64-bit coordinate keys; deterministic, CPU and GPU). The convolution gathers the inputs of
-each offset, multiplies them by that offset's (C_in, C_out) weight and scatters with ``index_add_``; only
-occupied pairs are touched (on a CPU this beats one GEMM over zero-padded 27-neighbourhoods by about 2x).
+searchsorted on 64-bit coordinate keys, the neighbour keys being the output keys plus each offset's key
+delta; deterministic, CPU and GPU). The convolution gathers the inputs of all pairs at once, multiplies each
+offset's run by that offset's (C_in, C_out) weight into one buffer and scatters it with a single
+``index_add_``; only occupied pairs are touched (on a CPU this beats one GEMM over zero-padded
+27-neighbourhoods by about 2x).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
 from torch import Tensor, nn
 from torch.autograd.function import once_differentiable
 
-from lerobot_lidea.policy.sparse.tensor import SparseVoxels, coordinate_keys
+from lerobot_lidea.policy.sparse.tensor import SparseVoxels, coordinate_key_deltas, coordinate_keys
 
 
+@functools.cache
 def kernel_offsets(kernel_size: int, tensor_stride: int, dilation: int, device: torch.device) -> Tensor:
-    """(K, 3) int64 offsets in base-voxel units, x-major."""
+    """(K, 3) int64 offsets in base-voxel units, x-major (memoised: do not modify the result)."""
     steps = torch.arange(kernel_size, device=device) - (kernel_size // 2 if kernel_size % 2 else 0)
     steps = steps * tensor_stride * dilation
     grid = torch.meshgrid(steps, steps, steps, indexing="ij")
@@ -41,13 +45,12 @@ def build_kernel_map(
         empty = torch.zeros(0, dtype=torch.int64, device=in_coords.device)
         return empty, empty, [0] * num_offsets
     sorted_keys, order = torch.sort(coordinate_keys(in_coords))
-    shifted = out_coords[None].repeat(num_offsets, 1, 1)
-    shifted[:, :, 1:] += offsets[:, None, :]
-    queries = coordinate_keys(shifted.reshape(-1, 4))
+    queries = (coordinate_key_deltas(offsets)[:, None] + coordinate_keys(out_coords)[None]).view(-1)
     position = torch.searchsorted(sorted_keys, queries).clamp_(max=len(sorted_keys) - 1)
     hit = sorted_keys[position] == queries
-    in_index = order[position[hit]]
-    out_index = torch.arange(num_out, device=in_coords.device).repeat(num_offsets)[hit]
+    pairs = hit.nonzero().squeeze(1)
+    in_index = order[position[pairs]]
+    out_index = pairs % num_out
     counts = hit.view(num_offsets, num_out).sum(1).tolist()
     return in_index, out_index, counts
 
@@ -57,34 +60,40 @@ class _SparseConvFunction(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, feats, weight, in_index, out_index, counts, num_out):  # noqa: D102
-        out = feats.new_zeros(num_out, weight.shape[2])
-        start = 0
-        for k, n in enumerate(counts):
-            if n:
-                rows = slice(start, start + n)
-                out.index_add_(0, out_index[rows], feats[in_index[rows]] @ weight[k])
-                start += n
+        gathered = feats[in_index]
+        products = feats.new_empty(len(in_index), weight.shape[2])
+        for k, rows in _offset_runs(counts):
+            torch.mm(gathered[rows], weight[k], out=products[rows])
         ctx.save_for_backward(feats, weight, in_index, out_index)
         ctx.counts = counts
-        return out
+        return feats.new_zeros(num_out, weight.shape[2]).index_add_(0, out_index, products)
 
     @staticmethod
     @once_differentiable
     def backward(ctx, grad_out):  # noqa: D102
         feats, weight, in_index, out_index = ctx.saved_tensors
-        grad_feats = torch.zeros_like(feats) if ctx.needs_input_grad[0] else None
-        grad_weight = torch.zeros_like(weight) if ctx.needs_input_grad[1] else None
-        start = 0
-        for k, n in enumerate(ctx.counts):
-            if n:
-                rows = slice(start, start + n)
-                grad_rows = grad_out[out_index[rows]]
-                if grad_weight is not None:
-                    grad_weight[k] = feats[in_index[rows]].T @ grad_rows
-                if grad_feats is not None:
-                    grad_feats.index_add_(0, in_index[rows], grad_rows @ weight[k].T)
-                start += n
+        need_feats, need_weight = ctx.needs_input_grad[:2]
+        grad_pairs = grad_out[out_index]
+        gathered = feats[in_index] if need_weight else None
+        grad_gathered = feats.new_empty(len(in_index), feats.shape[1]) if need_feats else None
+        grad_weight = torch.zeros_like(weight) if need_weight else None
+        for k, rows in _offset_runs(ctx.counts):
+            if need_weight:
+                torch.mm(gathered[rows].T, grad_pairs[rows], out=grad_weight[k])
+            if need_feats:
+                torch.mm(grad_pairs[rows], weight[k].T, out=grad_gathered[rows])
+        grad_feats = torch.zeros_like(feats).index_add_(0, in_index, grad_gathered) if need_feats else None
         return grad_feats, grad_weight, None, None, None, None
+
+
+def _offset_runs(counts: list[int]) -> list[tuple[int, slice]]:
+    """(offset, rows of its pairs) for every offset with pairs, in kernel-map order."""
+    runs, start = [], 0
+    for k, n in enumerate(counts):
+        if n:
+            runs.append((k, slice(start, start + n)))
+            start += n
+    return runs
 
 
 class SparseConv3d(nn.Module):

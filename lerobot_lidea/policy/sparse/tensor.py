@@ -32,6 +32,13 @@ def coordinate_keys(coords: Tensor) -> Tensor:
     return key
 
 
+def coordinate_key_deltas(offsets: Tensor) -> Tensor:
+    """(K, 3) int64 xyz offsets -> (K,) key deltas: ``coordinate_keys(c + [0, d]) == coordinate_keys(c) +
+    delta(d)`` while the shifted coordinates stay in range (the fields never carry into each other)."""
+    scales = torch.tensor([1 << (2 * _AXIS_BITS), 1 << _AXIS_BITS, 1], device=offsets.device)
+    return (offsets * scales).sum(1)
+
+
 def check_coordinate_range(coords: Tensor) -> None:
     if coords.numel() == 0:
         return
