@@ -196,7 +196,9 @@ def test_human_sampling_ratio_reweights_the_per_sample_loss(prepared):
     assert info["human_fraction"] == pytest.approx(1 / 3)
     # The same keys on every batch (ranks reduce metrics key by key); the parts add up to the mean loss.
     assert info["loss_human_part"] == pytest.approx(unweighted[2].item() / 3, rel=1e-5)
-    assert info["loss_human_part"] + info["loss_robot_part"] == pytest.approx(unweighted.mean().item(), rel=1e-5)
+    assert info["loss_human_part"] + info["loss_robot_part"] == pytest.approx(
+        unweighted.mean().item(), rel=1e-5
+    )
 
 
 @pytest.mark.parametrize(
