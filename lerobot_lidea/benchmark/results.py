@@ -116,7 +116,7 @@ def plot_robot_share(cells: list[dict], path: Path, title: str) -> None:
         xlabel="robot demos (% of the full robot set)",
         ylabel="success (%)",
         xlim=(-5, 105),
-        ylim=(0, 100),
+        ylim=(0, 105),  # room above 100 % for the markers
         title=title,
     )
     if ax.get_legend_handles_labels()[0]:  # no cell measured yet: no legend
