@@ -4,6 +4,8 @@ import math
 
 import pytest
 import torch
+from torchvision.transforms import InterpolationMode
+from torchvision.transforms.v2 import functional as TF
 from transformers import DINOv3ViTConfig, DINOv3ViTModel
 
 from lerobot_lidea.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
@@ -171,8 +173,10 @@ def test_dense_encoder_returns_patch_tokens_after_cls_and_registers():
     rgb = torch.rand(2, 3, 40, 60)
     features = encoder(rgb)
     assert features.shape == (2, 32, 2, 3)
-    resized = torch.nn.functional.interpolate(rgb, size=(32, 48), mode="bilinear", antialias=True)
-    hidden = encoder.model(pixel_values=(resized - encoder.mean) / encoder.std).last_hidden_state
+    # Distillation's input pipeline: bicubic, antialiased, clamped, ImageNet-normalised.
+    resized = TF.resize(rgb, [32, 48], InterpolationMode.BICUBIC, antialias=True).clamp(0, 1)
+    normalised = TF.normalize(resized, [0.485, 0.456, 0.406], [0.229, 0.224, 0.225])
+    hidden = encoder.model(pixel_values=normalised).last_hidden_state
     assert hidden.shape[1] == 1 + 4 + 6
     torch.testing.assert_close(features.flatten(2).transpose(1, 2), hidden[:, 5:])
     assert encoder.train().model.training is False

@@ -1,20 +1,19 @@
 """Frozen DINOv3 ViT (``transformers.DINOv3ViTModel``) as a dense 2D patch-feature encoder.
 
-RGB (B, 3, H, W) in [0, 1] → bilinear (antialiased) resize to ``image_size`` → ImageNet normalisation → ViT →
-patch tokens (after CLS and the register tokens) as a (B, D, h, w) map, h = H'/16, w = W'/16 (288x512 →
-18x32). The encoder is frozen and always in ``eval()`` (no RoPE jitter, no drop-path), as LIDEA's E_H / E_R
-are.
+RGB (B, 3, H, W) in [0, 1] → ``vision.dinov3.encoder_input`` (bicubic antialiased resampling to
+``image_size``, as distillation's crops, then ImageNet normalisation) → ViT → patch tokens (after CLS and the
+register tokens) as a (B, D, h, w) map, h = H'/16, w = W'/16 (288x512 → 18x32). The encoder is frozen and
+always in ``eval()`` (no RoPE jitter, no drop-path), as LIDEA's E_H / E_R are.
 """
 
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 from transformers import AutoConfig, DINOv3ViTConfig, DINOv3ViTModel
 
 from lerobot_lidea.policy.configuration_lidea import RANDOM_INIT_BACKBONE
-from lerobot_lidea.vision.dinov3 import IMAGENET_MEAN, IMAGENET_STD, encode, load_encoder, random_dinov3
+from lerobot_lidea.vision.dinov3 import encode, encoder_input, load_encoder, random_dinov3
 
 
 def build_dinov3(
@@ -42,8 +41,6 @@ class DenseImageEncoder(nn.Module):
             raise ValueError(f"image_size {tuple(image_size)} must be a multiple of the patch size {patch}")
         self.model = model.requires_grad_(False).eval()
         self.image_size = tuple(image_size)
-        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
 
     @property
     def feature_dim(self) -> int:
@@ -62,11 +59,7 @@ class DenseImageEncoder(nn.Module):
     def forward(self, rgb: Tensor) -> Tensor:
         if rgb.dim() != 4 or rgb.shape[1] != 3:
             raise ValueError(f"expected RGB images (B, 3, H, W) in [0, 1], got shape {tuple(rgb.shape)}")
-        pixels = F.interpolate(
-            rgb.float(), size=self.image_size, mode="bilinear", antialias=True, align_corners=False
-        )
-        pixels = (pixels - self.mean) / self.std
-        return encode(self.model, pixels).patch_map()
+        return encode(self.model, encoder_input(rgb.float(), self.image_size)).patch_map()
 
 
 def backbone_feature_dim(source: str, random_config: dict | None = None) -> int:

@@ -29,6 +29,7 @@ from lerobot_lidea.policy.configuration_lidea import RANDOM_INIT_BACKBONE
 from lerobot_lidea.policy.dense_encoder import DenseImageEncoder, build_dinov3
 from lerobot_lidea.policy.encoder_routing import EmbodimentRoutedEncoder, embodiment_ids
 from lerobot_lidea.policy.feature_cache import DenseFeatureCache
+from lerobot_lidea.vision.dinov3 import RESAMPLING
 
 DEFAULT_BACKBONE = "facebook/dinov3-vitb16-pretrain-lvd1689m"
 
@@ -119,6 +120,7 @@ class DenseFeaturesProcessorStep(ObservationProcessorStep):
             else None,
             "random_vision_seed": self.random_vision_seed,
             "image_size": self.image_size,
+            "resampling": RESAMPLING.value,
             "feature_dim": self.encoder.feature_dim,
             "grid_hw": list(self.encoder.grid_hw),
         }

@@ -19,6 +19,7 @@ import torch
 from torchvision.transforms import InterpolationMode
 from torchvision.transforms.v2 import functional as TF
 from transformers import AutoModel, DINOv3ViTConfig, DINOv3ViTImageProcessor, DINOv3ViTModel
+from transformers.image_utils import PILImageResampling
 from transformers.utils.constants import IMAGENET_DEFAULT_MEAN, IMAGENET_DEFAULT_STD
 
 IMAGENET_MEAN = tuple(IMAGENET_DEFAULT_MEAN)
@@ -102,6 +103,7 @@ def random_dinov3(config_fields: dict, seed: int) -> DINOv3ViTModel:
 
 
 def save_encoder(model: DINOv3ViTModel, path: str | Path) -> None:
-    """Writes a ``transformers`` folder (config, weights, image processor) that ``AutoModel`` loads."""
+    """Writes a ``transformers`` folder (config, weights, image processor) that ``AutoModel`` loads; its image
+    processor resamples bicubically, as this package does."""
     model.save_pretrained(path)
-    DINOv3ViTImageProcessor().save_pretrained(path)
+    DINOv3ViTImageProcessor(resample=PILImageResampling.BICUBIC).save_pretrained(path)
