@@ -19,8 +19,6 @@ from lerobot_lidea.dataset import contract
 from lerobot_lidea.geometry.hand_fit import fit_gripper_to_hand
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
 
-MAX_DEPTH_MM = np.iinfo(np.uint16).max
-
 
 def human_state(record: FrameRecord) -> np.ndarray:
     """(10,) virtual-gripper TCP vector fitted to the frame's hand keypoints (base frame)."""
@@ -85,8 +83,7 @@ def depth_to_millimetres(depth_m: np.ndarray | None, height: int, width: int) ->
     """(H, W, 1) uint16 millimetres, the contract's storage of depth (0 = no measurement)."""
     if depth_m is None:
         return np.zeros((height, width, 1), dtype=np.uint16)
-    millimetres = np.clip(np.round(depth_m * 1000.0), 0, MAX_DEPTH_MM)
-    return millimetres.astype(np.uint16)[..., None]
+    return contract.stored_depth(contract.depth_m_to_mm(depth_m))[..., None]
 
 
 def demo_frame(

@@ -25,6 +25,20 @@ NUM_HAND_KEYPOINTS = 21
 GRIPPER_STROKE_M = 0.085
 # Rizon 4 home configuration (degrees): the flange is at (0.687, -0.113, 0.327) m pointing down.
 HOME_JOINTS_DEG = (0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0)
+# Depth is stored as uint16 millimetres (LeRobot's depth convention), 0 = no measurement.
+MM_PER_M = 1000.0
+MAX_DEPTH_MM = int(np.iinfo(np.uint16).max)
+
+
+def depth_m_to_mm(depth_m: np.ndarray) -> np.ndarray:
+    """Depth in metres -> whole millimetres (float), the values a stored depth frame holds."""
+    return np.round(np.asarray(depth_m) * MM_PER_M)
+
+
+def stored_depth(depth_mm: np.ndarray) -> np.ndarray:
+    """Depth in millimetres -> the uint16 the dataset stores (rounded, clipped to [0, MAX_DEPTH_MM])."""
+    return np.clip(np.round(np.asarray(depth_mm)), 0, MAX_DEPTH_MM).astype(np.uint16)
+
 
 STATE_KEY = "observation.state"
 ACTION_KEY = "action"

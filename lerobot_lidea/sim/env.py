@@ -33,6 +33,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.contract import (
     GRIPPER_STROKE_M,
     NUM_HAND_KEYPOINTS,
@@ -208,5 +209,5 @@ class LideaTabletopEnv(gym.Env):
             RGB_KEY: frame["rgb"],
             MASK_KEY: (mask.astype(np.uint8) * 255)[..., None],
         }
-        observation[DEPTH_KEY] = np.round(frame["depth"] * 1000.0)[None].astype(np.float32)
+        observation[DEPTH_KEY] = contract.depth_m_to_mm(frame["depth"])[None].astype(np.float32)
         return observation

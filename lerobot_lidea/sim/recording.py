@@ -60,10 +60,9 @@ class EpisodeResult:
 def observation_to_frame(observation: dict, action: np.ndarray, task: str) -> dict:
     """An env observation (``pixels_agent_pos``) + the recorded action -> a demo frame with contract keys."""
     camera = contract.DEFAULT_CAMERA
-    depth_mm = np.clip(np.round(observation[DEPTH_KEY][0]), 0, np.iinfo(np.uint16).max).astype(np.uint16)
     return {
         contract.rgb_key(camera): observation["pixels"][RGB_KEY],
-        contract.depth_key(camera): depth_mm[..., None],
+        contract.depth_key(camera): contract.stored_depth(observation[DEPTH_KEY][0])[..., None],
         contract.hand_mask_key(camera): contract.hand_mask_frame_value(observation["pixels"][MASK_KEY]),
         contract.intrinsics_key(camera): observation[K_KEY],
         contract.extrinsics_key(camera): observation[EXTRINSICS_KEY],

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 from lerobot.cameras import Camera
 
+from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M
 from lerobot_lidea.robot.backends.base import ArmState, CartesianMotionLimits, JointMotionLimits
 from lerobot_lidea.robot.cameras import SimD415CameraConfig
@@ -25,7 +26,6 @@ from lerobot_lidea.sim.scene import Embodiment, SimConfig, TabletopSim
 from lerobot_lidea.sim.tasks import make_task
 
 _HOME_TOLERANCE_RAD = 0.01
-MM_PER_M = 1000.0
 
 
 class SimScene:
@@ -98,8 +98,8 @@ class SimScene:
         with self.lock:
             if self._frame is None or self._frame[0] != self.step_count:
                 rendered = self.require().render(depth=True, hand_mask=False, rng=self.rng)
-                depth_mm = np.clip(np.round(rendered["depth"] * MM_PER_M), 0, np.iinfo(np.uint16).max)
-                self._frame = (self.step_count, rendered["rgb"], depth_mm.astype(np.uint16)[..., None])
+                depth_mm = contract.stored_depth(contract.depth_m_to_mm(rendered["depth"]))
+                self._frame = (self.step_count, rendered["rgb"], depth_mm[..., None])
             return self._frame[1], self._frame[2]
 
 
