@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from lerobot_lidea.convert.errors import BadInputError, Scope
-from lerobot_lidea.dataset.contract import NUM_HAND_KEYPOINTS, NUM_JOINTS, STATE_DIM
+from lerobot_lidea.dataset.contract import NUM_HAND_KEYPOINTS, NUM_JOINTS, STATE_DIM, HandKeypoint
 from lerobot_lidea.geometry.validation import check_intrinsics, check_rigid_transform
 
 HAND_SIDES = ("right", "left")
@@ -23,7 +23,7 @@ DEPTH_SCALE_RATIO_RANGE = (0.5, 2.0)
 MIN_DEPTH_SAMPLES = 5
 # Wrist -> middle-finger MCP distance of real hands (~0.09 m): outside this range keypoints are not metres.
 PALM_LENGTH_RANGE_M = (0.03, 0.25)
-WRIST, MIDDLE_MCP = 0, 9
+WRIST, MIDDLE_MCP = HandKeypoint.WRIST, HandKeypoint.MIDDLE_MCP
 
 
 @dataclass

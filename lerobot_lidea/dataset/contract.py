@@ -56,6 +56,17 @@ JOINT_NAMES = [f"joint{i}" for i in range(1, NUM_JOINTS + 1)]
 HAND_KEYPOINT_NAMES = [f"kp{i}.{axis}" for i in range(NUM_HAND_KEYPOINTS) for axis in "xyz"]
 
 
+class HandKeypoint(IntEnum):
+    """Index of a joint in the 21-keypoint hand layout (OpenPose / MANO order, used by every source)."""
+
+    WRIST = 0
+    THUMB_CMC, THUMB_MCP, THUMB_IP, THUMB_TIP = 1, 2, 3, 4
+    INDEX_MCP, INDEX_PIP, INDEX_DIP, INDEX_TIP = 5, 6, 7, 8
+    MIDDLE_MCP, MIDDLE_PIP, MIDDLE_DIP, MIDDLE_TIP = 9, 10, 11, 12
+    RING_MCP, RING_PIP, RING_DIP, RING_TIP = 13, 14, 15, 16
+    LITTLE_MCP, LITTLE_PIP, LITTLE_DIP, LITTLE_TIP = 17, 18, 19, 20
+
+
 class Embodiment(IntEnum):
     """Value of ``observation.embodiment``: selects E_R or E_H in the policy."""
 

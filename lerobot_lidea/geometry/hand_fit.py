@@ -22,11 +22,12 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
-from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, NUM_HAND_KEYPOINTS
+from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, NUM_HAND_KEYPOINTS, HandKeypoint
 from lerobot_lidea.geometry.gripper_template import PAD_SIZE
 from lerobot_lidea.geometry.validation import check_finite_number
 
-WRIST, THUMB_TIP, INDEX_MCP, INDEX_TIP, MIDDLE_MCP = 0, 4, 5, 8, 9
+WRIST, THUMB_TIP, INDEX_TIP = HandKeypoint.WRIST, HandKeypoint.THUMB_TIP, HandKeypoint.INDEX_TIP
+INDEX_MCP, MIDDLE_MCP = HandKeypoint.INDEX_MCP, HandKeypoint.MIDDLE_MCP
 DEFAULT_TIP_BIAS_M = PAD_SIZE[1]
 TIP_LINE_NONE_M, TIP_LINE_FULL_M = 0.03, 0.06  # tip distances where y starts / ends following the tip line
 _MIN_AXIS_NORM = 1e-6

@@ -25,10 +25,10 @@ import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
-from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M
+from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, HandKeypoint
 from lerobot_lidea.geometry.hand_fit import DEFAULT_TIP_BIAS_M, fit_gripper_to_hand
 
-WRIST, THUMB_TIP, INDEX_TIP = 0, 4, 8
+WRIST, THUMB_TIP, INDEX_TIP = HandKeypoint.WRIST, HandKeypoint.THUMB_TIP, HandKeypoint.INDEX_TIP
 FINGERS = ("index", "middle", "ring", "little")
 FINGER_MCP_H = {
     "index": (0.023, 0.0, 0.092),
