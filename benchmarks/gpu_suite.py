@@ -32,23 +32,11 @@ from pathlib import Path
 BENCHMARKS = Path(__file__).resolve().parent
 
 
-def _synchronize(device: str) -> None:
-    import torch
-
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
-
-
 def _median_time(fn, device: str, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        _synchronize(device)
-        start = time.perf_counter()
-        fn()
-        _synchronize(device)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    """Median wall seconds of ``fn`` (one warm-up; CUDA synchronised), timed as ``bench_policy`` does."""
+    import bench_policy
+
+    return statistics.median(bench_policy._timed(fn, device, repeats))
 
 
 def distill_images_per_s(tiny: bool) -> float:
