@@ -49,7 +49,7 @@ from lerobot_lidea.geometry import (  # noqa: E402
     workspace_mask,
 )
 from lerobot_lidea.geometry.fill import robot_joint_vector  # noqa: E402
-from lerobot_lidea.geometry.voxel import depth_to_voxels  # noqa: E402
+from lerobot_lidea.geometry.voxel import DepthVoxels, depth_to_voxels  # noqa: E402
 from lerobot_lidea.sim.camera import D415Config  # noqa: E402
 from lerobot_lidea.sim.robot import DEFAULT_URDF  # noqa: E402
 from lerobot_lidea.sim.scene import SimConfig, TabletopSim  # noqa: E402
@@ -153,15 +153,19 @@ def stage_times(
 ) -> dict:
     """Our stages alone on the robot frame (the hand mask on the human frame), with the floor among them."""
     robot, human = frames[Embodiment.ROBOT], frames[Embodiment.HUMAN]
-    voxels = depth_to_voxels(
-        robot["depth"],
-        robot["K"],
-        robot["T_base_cam"],
-        PARAMS.workspace_min,
-        PARAMS.workspace_max,
-        PARAMS.voxel_size,
-        rgb=robot["rgb"],
-    ).points
+
+    def fused() -> DepthVoxels:
+        return depth_to_voxels(
+            robot["depth"],
+            robot["K"],
+            robot["T_base_cam"],
+            PARAMS.workspace_min,
+            PARAMS.workspace_max,
+            PARAMS.voxel_size,
+            rgb=robot["rgb"],
+        )
+
+    voxels = fused().points
     q = robot_joint_vector(robot_filter, robot["joints"], robot["opening"])
     return timed(
         {
@@ -169,15 +173,7 @@ def stage_times(
             "unproject only (depth_to_points, rgb)": lambda: depth_to_points(
                 robot["depth"], robot["K"], robot["T_base_cam"], robot["rgb"]
             ),
-            "fused unproject+crop+voxel (depth_to_voxels, rgb)": lambda: depth_to_voxels(
-                robot["depth"],
-                robot["K"],
-                robot["T_base_cam"],
-                PARAMS.workspace_min,
-                PARAMS.workspace_max,
-                PARAMS.voxel_size,
-                rgb=robot["rgb"],
-            ),
+            "fused unproject+crop+voxel (depth_to_voxels, rgb)": fused,
             "hand mask dilation": lambda: dilate_mask(
                 hand_mask_from_array(human["hand_mask"]), PARAMS.hand_dilation_px
             ),
