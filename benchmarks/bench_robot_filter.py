@@ -267,8 +267,8 @@ def main() -> None:
         pitch = pitch_table(mesh_urdf, configurations, args.repeats)
 
     lines = [
-        "Machine: 2-core CPU, no GPU, measured under load (other jobs running), 2026-12-13. One thread "
-        "(`torch.set_num_threads(1)`, open3d `nthreads=1`); times: median process CPU time per frame. "
+        "Machine: 2-core x86-64, no GPU, shared with other jobs (measured under load), 2026-12-18. One "
+        "thread (`torch.set_num_threads(1)`, open3d `nthreads=1`); times: median process CPU time per frame. "
         f"Margin {MARGIN * 100:.1f} cm; {args.frames} MuJoCo-rendered frames of the Rizon 4 + 2F-85 over a "
         "table with boxes (D415-like view), random configurations around home. "
         "Produced by `benchmarks/bench_robot_filter.py`.",

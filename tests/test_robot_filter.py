@@ -396,6 +396,113 @@ def test_left_out_joints_take_defaults(arm_filter):
         np.testing.assert_allclose(partial[link], full[link], atol=1e-12)
 
 
+# --- the culled numba path against brute force --------------------------------------------------------------
+
+ROUNDING_BAND = 1e-5  # m: points this close to the margin may fall either way (float32 vs float64 distances)
+
+
+def _reference_distance(kind: str, size: tuple[float, ...], p: np.ndarray) -> np.ndarray:
+    """Float64 signed distance of a centred primitive (axis z) at (m, 3) shape-frame points."""
+    if kind == "sphere":
+        return np.linalg.norm(p, axis=1) - size[0]
+    if kind == "box":
+        q = np.abs(p) - size
+        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+    if kind == "cylinder":
+        radial, axial = np.hypot(p[:, 0], p[:, 1]) - size[0], np.abs(p[:, 2]) - size[1]
+        return np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0)) + np.minimum(
+            np.maximum(radial, axial), 0
+        )
+    axial = p[:, 2] - np.clip(p[:, 2], -size[1], size[1])  # capsule
+    return np.sqrt(p[:, 0] ** 2 + p[:, 1] ** 2 + axial**2) - size[0]
+
+
+def _shape_box(kind: str, size: tuple[float, ...], mesh: trimesh.Trimesh | None) -> tuple[np.ndarray, ...]:
+    """(lower, upper) corners of a shape's box in its frame."""
+    if kind == "mesh":
+        return mesh.bounds[0], mesh.bounds[1]
+    if kind in ("sphere", "box"):
+        half = np.broadcast_to(size, 3)
+    else:  # cylinder, capsule
+        half = np.array([size[0], size[0], size[1] + (size[0] if kind == "capsule" else 0.0)])
+    return -half, half
+
+
+def _brute_force_mask(robot_filter: RobotFilter, points_base: np.ndarray, q: np.ndarray):
+    """(mask, ambiguous): every point against every posed shape with no cull grid, and the points within
+    ``ROUNDING_BAND`` of the margin. Primitives: float64 analytic distances; meshes: the distance grid.
+    Like ``robot_mask``, only points in the box around all shapes + margin can be robot points."""
+    margin, shapes = robot_filter.margin, robot_filter.description.shapes
+    poses = robot_filter.link_poses(q)
+    T_base_shape = np.stack([poses[shape.link] @ shape.T_link_shape for shape in shapes])
+    reach = robot_filter._reach(T_base_shape, np.full(len(shapes), margin))
+    lo, hi = (T_base_shape[:, :3, 3] - reach).min(axis=0), (T_base_shape[:, :3, 3] + reach).max(axis=0)
+    distance = np.full(len(points_base), np.inf)
+    for shape, T, grid in zip(shapes, T_base_shape, robot_filter._distances, strict=True):
+        p_shape = (points_base - T[:3, 3]) @ T[:3, :3]
+        if shape.kind == "mesh":
+            d = grid.signed_distance(np.ascontiguousarray(p_shape.T, dtype=np.float32))
+        else:
+            d = _reference_distance(shape.kind, shape.size, p_shape)
+        distance = np.minimum(distance, d)
+    distance[~((points_base >= lo) & (points_base <= hi)).all(axis=1)] = np.inf
+    return distance <= margin, np.abs(distance - margin) <= ROUNDING_BAND
+
+
+def _points_near_shapes(robot_filter: RobotFilter, q: np.ndarray, rng: np.random.Generator, per_shape: int):
+    """Float32 base-frame points uniform in each posed shape's box grown by 3 margins (most lie within a
+    few margins of a surface), plus uniform points in the box around the whole robot."""
+    poses, margin = robot_filter.link_poses(q), robot_filter.margin
+    points = []
+    for shape in robot_filter.description.shapes:
+        lower, upper = _shape_box(shape.kind, shape.size, shape.mesh)
+        p_shape = rng.uniform(lower - 3 * margin, upper + 3 * margin, (per_shape, 3))
+        T_base_shape = poses[shape.link] @ shape.T_link_shape
+        points.append(p_shape @ T_base_shape[:3, :3].T + T_base_shape[:3, 3])
+    points = np.concatenate(points)
+    everywhere = rng.uniform(points.min(axis=0), points.max(axis=0), (len(points), 3))
+    return np.concatenate([points, everywhere]).astype(np.float32)
+
+
+MANY_SHAPES_MJCF = """<mujoco model="many_shapes"><worldbody>
+  <body name="arm" pos="0 0 0.05"><joint name="hinge" axis="0 0 1" range="-2 2"/>{geoms}</body>
+</worldbody></mujoco>"""
+
+
+def test_culled_path_matches_brute_force(rizon_filter, tube_filter, arm_filter, tmp_path):
+    """Random configurations, points near every shape: the same mask as the brute-force distances, except
+    where the distance is within ``ROUNDING_BAND`` of the margin. The 70-shape robot has more shapes than
+    cull bits (shapes share bits) and all four primitive kinds; the others bring URDF / MJCF meshes."""
+    rng = np.random.default_rng(7)
+    geoms = "".join(
+        f'<geom type="{("sphere", "box", "cylinder", "capsule")[i % 4]}" '
+        f'size="{0.01 + 0.002 * (i % 5)} {0.02 + 0.003 * (i % 3)} 0.015" '
+        f'pos="{0.05 * (i % 7)} {0.04 * (i % 5)} {0.03 * (i % 4)}" euler="{17 * i} {31 * i} {7 * i}"/>'
+        for i in range(70)
+    )
+    (tmp_path / "many.xml").write_text(MANY_SHAPES_MJCF.format(geoms=geoms))
+    many_filter = RobotFilter.from_mjcf(tmp_path / "many.xml", margin=0.01)
+    assert len(many_filter.description.shapes) == 70
+    checked = ambiguous_total = 0
+    for robot_filter, per_shape in (
+        (rizon_filter, 800),
+        (tube_filter, 4000),
+        (arm_filter, 2000),
+        (many_filter, 300),
+    ):
+        limits = np.clip(robot_filter.description.joint_limits, -2.0, 2.0)
+        for _ in range(4):
+            q = rng.uniform(limits[:, 0], limits[:, 1])
+            points = _points_near_shapes(robot_filter, q, rng, per_shape)
+            expected, ambiguous = _brute_force_mask(robot_filter, points, q)
+            mask = robot_filter.robot_mask(points, q)
+            assert expected.mean() > 0.05 and (~expected).mean() > 0.05
+            np.testing.assert_array_equal(mask[~ambiguous], expected[~ambiguous])
+            checked += len(points)
+            ambiguous_total += ambiguous.sum()
+    assert ambiguous_total <= 1e-3 * checked
+
+
 # --- argument checks ---------------------------------------------------------------------------------------
 
 

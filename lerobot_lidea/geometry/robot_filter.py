@@ -8,9 +8,12 @@ LIDEA removes the robot arm from robot-demonstration clouds with forward kinemat
    grid (``cull_cell_size``) whose cells hold, as a bit set, the shapes that may come within ``margin`` of the
    cell. A cell is marked when a lower bound of the shape's distance at its centre is at most ``margin`` +
    half the cell diagonal, so culling never changes the result, only the work.
-3. Exact test of the remaining (point, shape) pairs in the shape frame: analytic signed distance for spheres,
-   boxes, cylinders and capsules; trilinear lookup in a signed-distance grid precomputed at construction
-   (``mesh_sdf_pitch``) for meshes.
+3. Exact test of the remaining (point, shape) pairs in the shape frame, in float32: analytic signed distance
+   for spheres, boxes, cylinders and capsules; trilinear lookup in a signed-distance grid precomputed at
+   construction (``mesh_sdf_pitch``) for meshes.
+
+Steps 2 and 3 for primitives run in one numba pass over the points (``robot_filter_kernel``, compiled on the
+first call); mesh lookups stay in NumPy / SciPy on the (point, mesh) pairs that the pass leaves.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import trimesh
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from lerobot_lidea.geometry import robot_filter_kernel
 from lerobot_lidea.geometry.robot_description import CollisionShape, RobotDescription
 from lerobot_lidea.geometry.validation import ArrayLike, check_points, to_numpy
 
@@ -34,38 +38,11 @@ JointPositions = ArrayLike | Sequence[float] | Mapping[str, float]
 
 _MAX_CULL_BITS = 64  # one uint64 bit set per cull cell; beyond 64 shapes, neighbouring shapes share a bit
 _SURFACE_SAMPLES_PER_PITCH = 3  # surface sample spacing = pitch / 3 when building a mesh distance grid
-
-# Signed distances in a shape's frame. Points are (3, m) rows x, y, z (contiguous rows are several times
-# faster than (m, 3) columns); sizes are (k, 1) for one shape or (k, m) per point.
-
-
-def _sphere_sdf(p: np.ndarray, size: np.ndarray) -> np.ndarray:
-    return np.sqrt(p[0] ** 2 + p[1] ** 2 + p[2] ** 2) - size[0]
-
-
-def _box_sdf(p: np.ndarray, half_extents: np.ndarray) -> np.ndarray:
-    q = np.abs(p) - half_extents
-    outside = np.maximum(q, 0.0)
-    return np.sqrt((outside**2).sum(axis=0)) + np.minimum(q.max(axis=0), 0.0)
-
-
-def _cylinder_sdf(p: np.ndarray, size: np.ndarray) -> np.ndarray:
-    radial = np.sqrt(p[0] ** 2 + p[1] ** 2) - size[0]
-    axial = np.abs(p[2]) - size[1]
-    outside = np.sqrt(np.maximum(radial, 0.0) ** 2 + np.maximum(axial, 0.0) ** 2)
-    return outside + np.minimum(np.maximum(radial, axial), 0.0)
-
-
-def _capsule_sdf(p: np.ndarray, size: np.ndarray) -> np.ndarray:
-    axial = p[2] - np.clip(p[2], -size[1], size[1])
-    return np.sqrt(p[0] ** 2 + p[1] ** 2 + axial**2) - size[0]
-
-
-_PRIMITIVE_SDF = {"sphere": _sphere_sdf, "box": _box_sdf, "cylinder": _cylinder_sdf, "capsule": _capsule_sdf}
+_CULL_ROUNDING = 1e-6  # m added to the cull tolerance against float rounding (changes only the work)
 
 
 class _PrimitiveDistance:
-    """Exact signed distance of a primitive in its own frame (centred, axis z)."""
+    """Size and bounds of a primitive in its own frame (centred, axis z); its distance is the kernel's."""
 
     cull_slack = 0.0
 
@@ -80,11 +57,6 @@ class _PrimitiveDistance:
         else:  # sphere, capsule
             half_extents, self.bounding_radius = (radius, radius, half_length + radius), half_length + radius
         self.half_extents = np.asarray(half_extents, dtype=np.float64)
-        self._sdf = _PRIMITIVE_SDF[shape.kind]
-        self._size = self.cull_size[:, None]
-
-    def signed_distance(self, p_shape: np.ndarray) -> np.ndarray:
-        return self._sdf(p_shape, self._size)
 
 
 class _MeshDistanceGrid:
@@ -197,15 +169,25 @@ class RobotFilter:
             self.margin
             + np.sqrt(3.0) / 2 * self.cull_cell_size
             + np.array([d.cull_slack for d in self._distances])
+            + _CULL_ROUNDING
         )
+        # Primitive sizes (sphere (r, 0, 0), cylinder / capsule (r, h, 0), box half extents); mesh boxes.
         self._cull_size = np.zeros((len(shapes), 3), dtype=np.float32)
         for shape_id, distance in enumerate(self._distances):
             self._cull_size[shape_id, : len(distance.cull_size)] = distance.cull_size
-        self._cull_kinds = sorted({distance.cull_kind for distance in self._distances})
-        self._cull_kind = np.array([self._cull_kinds.index(d.cull_kind) for d in self._distances])
+        self._cull_kind = np.array([robot_filter_kernel.KIND_CODE[d.cull_kind] for d in self._distances])
+        self._kind = np.array([robot_filter_kernel.KIND_CODE[shape.kind] for shape in shapes])
         bits = min(len(shapes), _MAX_CULL_BITS)
         self._shape_bit = np.arange(len(shapes)) * bits // len(shapes)
-        self._shapes_of_bit = [np.flatnonzero(self._shape_bit == bit) for bit in range(bits)]
+        shapes_of_bit = [np.flatnonzero(self._shape_bit == bit) for bit in range(bits)]
+        self._bit_start = np.cumsum([0] + [len(ids) for ids in shapes_of_bit])
+        self._bit_shapes = np.concatenate(shapes_of_bit)
+        self._mesh_shapes_of_bit = [
+            (np.uint64(1 << bit), ids[self._kind[ids] == robot_filter_kernel.MESH])
+            for bit, ids in enumerate(shapes_of_bit)
+            if (self._kind[ids] == robot_filter_kernel.MESH).any()
+        ]
+        self._mesh_bits = np.uint64(sum(int(bit) for bit, _ in self._mesh_shapes_of_bit))
 
     @property
     def mesh_grid_nbytes(self) -> int:
@@ -291,45 +273,72 @@ class RobotFilter:
         q = self.joint_vector(joint_positions)
         if q.ndim != 1:
             raise ValueError(f"robot_mask takes one configuration, joint_positions has shape {q.shape}")
-        mask = np.zeros(len(points), dtype=bool)
+        cull_bits, primitive_mask = robot_filter_kernel.compiled()  # imports numba
 
         T_base_shape = self._frame_poses(q[None])[self._shape_frame, 0] @ self._T_link_shape
-        centres = T_base_shape[:, :3, 3]
+        R_base_shape, t_base_shape = T_base_shape[:, :3, :3], T_base_shape[:, :3, 3]
         reach = self._reach(T_base_shape, np.full(len(T_base_shape), self.margin))
-        lo = (centres - reach).min(axis=0).astype(np.float32)
-        hi = (centres + reach).max(axis=0).astype(np.float32)
-        xyz = np.ascontiguousarray(points.T)
-        in_box = (xyz[0] >= lo[0]) & (xyz[0] <= hi[0])
-        for axis in (1, 2):
-            in_box &= (xyz[axis] >= lo[axis]) & (xyz[axis] <= hi[axis])
-        candidates = np.flatnonzero(in_box)
-        if not len(candidates):
-            return mask
+        lo = (t_base_shape - reach).min(axis=0).astype(np.float32)
+        hi = (t_base_shape + reach).max(axis=0).astype(np.float32)
+        size = self.cull_cell_size
+        cells = np.ceil((hi - lo) / size).astype(np.int64) + 1
+        reach = self._reach(T_base_shape, self._cull_tolerance)
+        first = np.clip(np.floor((t_base_shape - reach - lo) / size), 0, cells - 1).astype(np.int64)
+        last = np.clip(np.floor((t_base_shape + reach - lo) / size), 0, cells - 1).astype(np.int64)
+        cell_bits = cull_bits(
+            np.ascontiguousarray(R_base_shape),
+            np.ascontiguousarray(t_base_shape),
+            self._cull_kind,
+            self._cull_size,
+            self._cull_tolerance,
+            self._shape_bit,
+            first,
+            last - first + 1,
+            lo.astype(np.float64),
+            size,
+            cells,
+        )
+        R32_base_shape, t32_base_shape = R_base_shape.astype(np.float32), t_base_shape.astype(np.float32)
+        mask, pending = primitive_mask(
+            np.ascontiguousarray(points),
+            lo,
+            hi,
+            np.float32(1.0 / size),
+            cells,
+            cell_bits,
+            self._bit_start,
+            self._bit_shapes,
+            R32_base_shape,
+            t32_base_shape,
+            self._kind,
+            self._cull_size,
+            np.float32(self.margin),
+            self._mesh_bits,
+        )
+        if self._mesh_shapes_of_bit:
+            self._mesh_mask(points, R32_base_shape, t32_base_shape, pending, mask)
+        return mask
 
-        cells = np.ceil((hi - lo) / self.cull_cell_size).astype(np.int32) + 1
-        near = xyz.take(candidates, axis=1)
-        cell = near - lo[:, None]
-        cell *= np.float32(1.0 / self.cull_cell_size)
-        cell = cell.astype(np.int32)
-        flat_cell = cell[0] * (cells[1] * cells[2])
-        flat_cell += cell[1] * cells[2]
-        flat_cell += cell[2]
-        point_bits = self._cull_bits(T_base_shape, lo.astype(np.float64), cells).take(flat_cell)
-        occupied = np.flatnonzero(point_bits)
-        point_bits, near = point_bits.take(occupied), near.take(occupied, axis=1)
-
-        is_robot = np.zeros(len(occupied), dtype=bool)
-        for bit, shape_ids in enumerate(self._shapes_of_bit):
-            selected = np.flatnonzero(point_bits & np.uint64(1 << bit))
+    def _mesh_mask(
+        self,
+        points: np.ndarray,
+        R32_base_shape: np.ndarray,
+        t32_base_shape: np.ndarray,
+        pending: np.ndarray,
+        mask: np.ndarray,
+    ) -> None:
+        """Set ``mask`` where a mesh of a point's ``pending`` cull bits is within ``margin`` (grid lookup)."""
+        candidates = np.flatnonzero(pending)
+        pending = pending.take(candidates)
+        for bit, shape_ids in self._mesh_shapes_of_bit:
+            selected = candidates.take(np.flatnonzero(pending & bit))
             for shape_id in shape_ids:
-                selected = selected[~is_robot.take(selected)]
+                selected = selected[~mask.take(selected)]
                 if not len(selected):
                     break
-                R, t = T_base_shape[shape_id, :3, :3], T_base_shape[shape_id, :3, 3:]
-                p_shape = R.T.astype(np.float32) @ (near.take(selected, axis=1) - t.astype(np.float32))
-                is_robot[selected[self._distances[shape_id].signed_distance(p_shape) <= self.margin]] = True
-        mask[candidates.take(occupied[is_robot])] = True
-        return mask
+                xyz = np.ascontiguousarray(points.take(selected, axis=0).T)
+                p_shape = R32_base_shape[shape_id].T @ (xyz - t32_base_shape[shape_id, :, None])
+                mask[selected[self._distances[shape_id].signed_distance(p_shape) <= self.margin]] = True
 
     def _frame_poses(self, q: np.ndarray) -> np.ndarray:
         """(frames, B, 4, 4) chain frame poses for (B, J) user joint positions."""
@@ -346,42 +355,3 @@ class RobotFilter:
         """
         box = np.einsum("sij,sj->si", np.abs(T_base_shape[:, :3, :3]), self._half_extents + padding[:, None])
         return np.minimum(box, (self._bounding_radius + padding)[:, None])
-
-    def _cull_bits(self, T_base_shape: np.ndarray, lo: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """(prod(cells),) uint64: bit b of a cell is set if a shape of bit b may come within ``margin`` of it.
-
-        Every cell in a shape's base-frame bounding box is tested at its centre: a lower bound of the shape's
-        distance (analytic, or the mesh's bounding box) <= ``_cull_tolerance``. Vectorised over all
-        (shape, cell) pairs, which are grouped by shape.
-        """
-        size = self.cull_cell_size
-        centres, rotations = T_base_shape[:, :3, 3], T_base_shape[:, :3, :3]
-        reach = self._reach(T_base_shape, self._cull_tolerance)
-        first = np.clip(np.floor((centres - reach - lo) / size), 0, cells - 1).astype(np.int64)
-        extent = np.clip(np.floor((centres + reach - lo) / size), 0, cells - 1).astype(np.int64) - first + 1
-        counts = extent.prod(axis=1)
-        ends = np.cumsum(counts)
-        starts = ends - counts
-        extent_of_pair = np.repeat(extent, counts, axis=0)
-        rows, k = np.divmod(np.arange(ends[-1]) - np.repeat(starts, counts), extent_of_pair[:, 2])
-        i, j = np.divmod(rows, extent_of_pair[:, 1])
-        index = np.repeat(first, counts, axis=0) + np.stack([i, j, k], axis=1)
-        cell_centres = (lo + (index + 0.5) * size).T
-        p_shape = np.empty(cell_centres.shape, dtype=np.float32)
-        for shape_id, (start, end) in enumerate(zip(starts, ends, strict=True)):
-            p_shape[:, start:end] = rotations[shape_id].T @ (
-                cell_centres[:, start:end] - centres[shape_id, :, None]
-            )
-        sizes = np.repeat(self._cull_size, counts, axis=0).T
-        kind_of_pair = np.repeat(self._cull_kind, counts)
-        lower_bound = np.empty(ends[-1], dtype=np.float32)
-        for code, kind in enumerate(self._cull_kinds):
-            of_kind = np.flatnonzero(kind_of_pair == code)
-            lower_bound[of_kind] = _PRIMITIVE_SDF[kind](p_shape[:, of_kind], sizes[:, of_kind])
-        near = lower_bound <= np.repeat(self._cull_tolerance, counts)
-        bits = np.zeros(int(cells.prod()), dtype=np.uint64)
-        shape_bits = np.left_shift(np.uint64(1), self._shape_bit.astype(np.uint64))
-        np.bitwise_or.at(
-            bits, np.ravel_multi_index(index[near].T, cells), np.repeat(shape_bits, counts)[near]
-        )
-        return bits
