@@ -274,6 +274,13 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
         packed[:n, :3], packed[:n, 3:] = points, colors
         return packed
 
+    def _frame_index(self) -> Any:
+        """The batch's dataset frame ``index`` (complementary data; None outside training or when the step
+        is called on a bare observation)."""
+        if self._current_transition is None:
+            return None
+        return (self._current_transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}).get("index")
+
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
         state = self._required(observation, contract.STATE_KEY, "TCP pose and gripper width")
         unbatched = state.ndim == 1
@@ -281,8 +288,8 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
             k: v.unsqueeze(0) if unbatched and isinstance(v, torch.Tensor) else v
             for k, v in observation.items()
         }
-        index = (self.transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}).get("index")
         samples = range(batched[contract.STATE_KEY].shape[0])
+        index = self._frame_index() if self.hybrid_cloud_cache else None
         if index is not None and self.cache is not None:
             rows = torch.as_tensor(index).reshape(-1).tolist()
             clouds = [self._cached_cloud(batched, b, rows[b]) for b in samples]
