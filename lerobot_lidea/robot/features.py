@@ -28,10 +28,10 @@ from lerobot_lidea.dataset import contract
 POS_SUFFIX = ".pos"
 TCP_NAMES: list[str] = [f"{name}{POS_SUFFIX}" for name in contract.STATE_NAMES]
 GRIPPER_WIDTH_NAME: str = TCP_NAMES[-1]
-JOINT_NAMES: list[str] = [f"{name}{POS_SUFFIX}" for name in contract.JOINT_NAMES]
+JOINT_POSITION_NAMES: list[str] = [f"{name}{POS_SUFFIX}" for name in contract.JOINT_NAMES]
 
 TCP_ACTION_NAMES: list[str] = TCP_NAMES
-JOINT_ACTION_NAMES: list[str] = [*JOINT_NAMES, GRIPPER_WIDTH_NAME]
+JOINT_ACTION_NAMES: list[str] = [*JOINT_POSITION_NAMES, GRIPPER_WIDTH_NAME]
 
 
 def intrinsics_names(camera: str) -> list[str]:
@@ -44,7 +44,7 @@ def extrinsics_names(camera: str) -> list[str]:
 
 def raw_state_names(cameras: Sequence[str]) -> list[str]:
     """Scalar observation names in the order the robot reports them (= ``observation.state`` names)."""
-    names = [*TCP_NAMES, *JOINT_NAMES]
+    names = [*TCP_NAMES, *JOINT_POSITION_NAMES]
     for camera in cameras:
         names += intrinsics_names(camera) + extrinsics_names(camera)
     return names
@@ -66,7 +66,7 @@ def split_raw_state(
         raise ValueError(f"raw state has {state.shape[-1]} values but {len(names)} names were given")
     groups = {
         contract.STATE_KEY: TCP_NAMES,
-        contract.JOINTS_KEY: JOINT_NAMES,
+        contract.JOINTS_KEY: JOINT_POSITION_NAMES,
         contract.intrinsics_key(camera): intrinsics_names(camera),
         contract.extrinsics_key(camera): extrinsics_names(camera),
     }

@@ -40,7 +40,7 @@ from lerobot_lidea.robot.config_flexiv_rizon4 import FlexivRizon4Config
 from lerobot_lidea.robot.errors import StaleDataError, UnsafeActionError
 from lerobot_lidea.robot.features import (
     JOINT_ACTION_NAMES,
-    JOINT_NAMES,
+    JOINT_POSITION_NAMES,
     TCP_ACTION_NAMES,
     TCP_NAMES,
     extrinsics_names,
@@ -304,7 +304,7 @@ class FlexivRizon4(Robot):
         observation: dict[str, Any] = dict(
             zip(TCP_NAMES, map(float, pose_to_tcp_vector(state.T_base_tcp, width)), strict=True)
         )
-        observation.update(zip(JOINT_NAMES, map(float, state.joint_positions), strict=True))
+        observation.update(zip(JOINT_POSITION_NAMES, map(float, state.joint_positions), strict=True))
         for name in self.cameras:
             observation.update(
                 zip(intrinsics_names(name), map(float, self._camera_K[name].ravel()), strict=True)
