@@ -129,15 +129,21 @@ def depth_to_points(
     return outputs[0] if len(outputs) == 1 else tuple(outputs)
 
 
-def workspace_mask(points: np.ndarray, lo: ArrayLike, hi: ArrayLike) -> np.ndarray:
-    """(N,) True for points inside the axis-aligned box [lo, hi] (inclusive), in the points' frame."""
-    check_points(points, "points")
+def workspace_box(lo: ArrayLike, hi: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The float32 corners of an axis-aligned box, checked: (3,) each and ``lo <= hi`` on every axis."""
     lo = np.asarray(to_numpy(lo, "lo"), dtype=np.float32)
     hi = np.asarray(to_numpy(hi, "hi"), dtype=np.float32)
     if lo.shape != (3,) or hi.shape != (3,):
         raise ValueError(f"lo and hi must be (3,) box corners, got shapes {lo.shape} and {hi.shape}")
     if (lo > hi).any():
         raise ValueError(f"workspace lo must be <= hi on every axis, got lo={lo.tolist()} hi={hi.tolist()}")
+    return lo, hi
+
+
+def workspace_mask(points: np.ndarray, lo: ArrayLike, hi: ArrayLike) -> np.ndarray:
+    """(N,) True for points inside the axis-aligned box [lo, hi] (inclusive), in the points' frame."""
+    check_points(points, "points")
+    lo, hi = workspace_box(lo, hi)
     inside = (points[:, 0] >= lo[0]) & (points[:, 0] <= hi[0])
     for axis in (1, 2):
         inside &= (points[:, axis] >= lo[axis]) & (points[:, axis] <= hi[axis])

@@ -25,6 +25,7 @@ from lerobot_lidea.geometry.unproject import (
     _as_depth_image,
     _as_rgb_image,
     _pixel_rays,
+    workspace_box,
 )
 from lerobot_lidea.geometry.validation import (
     ArrayLike,
@@ -55,8 +56,7 @@ def voxel_downsample(
     Returns:
         ``points`` ((V, 3)), or ``(points, colors)`` if ``colors`` ((N, C)) is given.
     """
-    if not voxel_size > 0:
-        raise ValueError(f"voxel_size must be > 0 (metres), got {voxel_size!r}")
+    _check_voxel_size(voxel_size)
     check_points(points, "points", colors=colors)
     if isinstance(points, torch.Tensor):
         return _voxel_downsample_torch(points, voxel_size, colors)
@@ -112,16 +112,6 @@ class BatchedVoxels(NamedTuple):
     points: torch.Tensor
     colors: torch.Tensor | None
     batch_index: torch.Tensor
-
-
-def _workspace_box(workspace_min: ArrayLike, workspace_max: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.asarray(to_numpy(workspace_min, "workspace_min"), dtype=np.float32)
-    hi = np.asarray(to_numpy(workspace_max, "workspace_max"), dtype=np.float32)
-    if lo.shape != (3,) or hi.shape != (3,):
-        raise ValueError(f"lo and hi must be (3,) box corners, got shapes {lo.shape} and {hi.shape}")
-    if (lo > hi).any():
-        raise ValueError(f"workspace lo must be <= hi on every axis, got lo={lo.tolist()} hi={hi.tolist()}")
-    return lo, hi
 
 
 def _check_voxel_size(voxel_size: float) -> float:
@@ -185,7 +175,7 @@ def depth_to_voxels(
         K = K.copy()
         K[:2] /= stride
     T = check_rigid_transform(T_base_cam, "T_base_cam")
-    lo, hi = _workspace_box(workspace_min, workspace_max)
+    lo, hi = workspace_box(workspace_min, workspace_max)
     inverse_voxel = np.float32(1.0 / _check_voxel_size(voxel_size))
     if rgb is None:
         rgb_pixels, rgb_scale = np.zeros((1, 1, 3), dtype=np.uint8), np.float32(1.0)
@@ -283,7 +273,7 @@ def depth_to_voxels_batched(
         check_intrinsics(K[item].cpu(), "K")
         check_rigid_transform(T[item].cpu(), "T_base_cam")
     K[:, :2] /= stride
-    lo, hi = (torch.from_numpy(corner).to(device) for corner in _workspace_box(workspace_min, workspace_max))
+    lo, hi = (torch.from_numpy(corner).to(device) for corner in workspace_box(workspace_min, workspace_max))
     inverse_voxel = float(np.float32(1.0 / _check_voxel_size(voxel_size)))
 
     # Rays exactly as unproject._pixel_rays (float64, then float32), so the points match bit for bit.
