@@ -151,12 +151,17 @@ def test_cells_share_data_and_seeds_and_switch_encoders_filters_and_ood(tmp_path
     assert closure["lidea_10r_40h"][:3] == ["data_robot_few", "data_human", "data_mix"]
     assert "distill_stage1" in closure["stage1_only"] and "distill_stage2" not in closure["stage1_only"]
     assert not any(name.startswith(("pairs", "distill")) for name in closure["no_distill"])
+    assert not any(name.startswith(("pairs", "distill")) for name in closure["human_only_no_distill"])
+    assert "data_robot_few" not in closure["human_only_no_filter"] + closure["human_only_no_distill"]
     commands = {name: stage.command for name, stage in bench.stages.items()}
     evals = [commands[f"eval_{name}"] for name in CELL_NAMES]
     assert all("--seed=100000" in c and "--eval.n_episodes=50" in c for c in evals)
     assert [("--env.ood=true" in c) for c in evals] == [n.startswith("ood_") for n in CELL_NAMES]
-    both = commands["train_no_filter_both"]
-    assert all(f"--policy.{f}=false" in both for f in ("filter_human", "filter_robot", "fill_gripper"))
+    for name in ("no_filter_both", "human_only_no_filter"):
+        assert all(
+            f"--policy.{f}=false" in commands[f"train_{name}"]
+            for f in ("filter_human", "filter_robot", "fill_gripper")
+        )
     assert "--policy.filter_human=false" in commands["train_no_filter_human"]
     assert "--policy.filter_robot=true" in commands["train_no_filter_human"]
     teacher = tmp_path / "bench" / "encoders" / "teacher"

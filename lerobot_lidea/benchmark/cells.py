@@ -65,6 +65,23 @@ CELLS: tuple[Cell, ...] = (
     Cell("stage1_only", "Table III: E_P instead of E_R", "few", "in_distribution", "stage1"),
     Cell("human_only", "human demos alone", "none", "in_distribution", "stage2", fig5=LIDEA),
     Cell(
+        "human_only_no_filter",
+        "human demos alone without filter-and-fill (explicit 3D alignment off)",
+        "none",
+        "in_distribution",
+        "stage2",
+        filter_human=False,
+        filter_robot=False,
+        fill_gripper=False,
+    ),
+    Cell(
+        "human_only_no_distill",
+        "human demos alone, E_H for the robot frames too (implicit 2D alignment off)",
+        "none",
+        "in_distribution",
+        "teacher",
+    ),
+    Cell(
         "ood_robot_only",
         "Table II: robot only, OOD evaluation",
         "few",
