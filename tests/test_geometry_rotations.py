@@ -1,5 +1,7 @@
 """rot6d (first two rows), TCP vectors, quaternions (wxyz) and the rigid-transform / intrinsics checks."""
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
@@ -39,6 +41,31 @@ def test_rot6d_to_matrix_orthonormalises_a_noisy_6d_vector():
     # Gram-Schmidt keeps the direction of the first row.
     first = noisy[:, :3] / np.linalg.norm(noisy[:, :3], axis=1, keepdims=True)
     np.testing.assert_allclose(R[:, 0], first, atol=1e-12)
+
+
+@pytest.mark.parametrize("backend", [np.asarray, torch.as_tensor])
+def test_rot6d_to_matrix_rows_are_the_gram_schmidt_of_the_two_6d_rows(backend):
+    noisy = np.random.default_rng(5).normal(0, 1, (200, 6))
+    # independent Gram-Schmidt: QR of the two rows as columns, signs fixed so that R's diagonal is positive
+    Q, upper = np.linalg.qr(np.stack([noisy[:, :3], noisy[:, 3:]], axis=-1))
+    Q = Q * np.sign(np.diagonal(upper, axis1=-2, axis2=-1))[:, None, :]
+    R = np.asarray(rot6d_to_matrix(backend(noisy)))
+    np.testing.assert_allclose(R[:, :2], np.swapaxes(Q, -1, -2), atol=1e-12)
+    np.testing.assert_allclose(R[:, 2], np.cross(Q[..., 0], Q[..., 1]), atol=1e-12)
+
+
+def test_rot6d_numpy_keeps_the_dtype_and_takes_read_only_arrays():
+    R = np.broadcast_to(Rotation.random(random_state=6).as_matrix().astype(np.float32), (4, 3, 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # e.g. torch's warning on a non-writable NumPy array
+        rot6d = matrix_to_rot6d(R)
+        back = rot6d_to_matrix(rot6d)
+    assert isinstance(back, np.ndarray) and rot6d.dtype == back.dtype == np.float32
+    np.testing.assert_allclose(back, R, atol=1e-6)
+    with pytest.raises(ValueError, match=r"rot6d must have shape \(\.\.\., 6\), got \(5,\)"):
+        rot6d_to_matrix(np.zeros(5))
+    with pytest.raises(ValueError, match=r"R must have shape \(\.\.\., 3, 3\), got \(3, 4\)"):
+        matrix_to_rot6d(np.zeros((3, 4)))
 
 
 def test_rot6d_to_matrix_is_differentiable_in_torch():

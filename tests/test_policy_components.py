@@ -4,6 +4,7 @@ import math
 
 import pytest
 import torch
+from scipy.spatial.transform import Rotation
 from torchvision.transforms import InterpolationMode
 from torchvision.transforms.v2 import functional as TF
 from transformers import DINOv3ViTConfig, DINOv3ViTModel
@@ -67,6 +68,16 @@ def test_augmentation_moves_cloud_and_actions_as_one_rigid_body():
     assert bool((shift.abs() <= 0.2 + 1e-6).all())
 
 
+def test_augmentation_rotation_is_rz_ry_rx_of_angles_about_x_y_z():
+    centroids = torch.zeros(64, 3, dtype=torch.float64)
+    T = random_rigid_transforms(centroids, 0.0, 30.0, generator=torch.Generator().manual_seed(2))
+    # the angles are the generator's first (B, 3) draw
+    draw = torch.rand(64, 3, generator=torch.Generator().manual_seed(2), dtype=torch.float64)
+    angles = (draw * 2 - 1) * math.radians(30.0)
+    expected = Rotation.from_euler("xyz", angles.numpy()).as_matrix()  # extrinsic x, y, z = Rz @ Ry @ Rx
+    torch.testing.assert_close(T[:, :3, :3], torch.from_numpy(expected), atol=1e-12, rtol=0)
+
+
 def test_position_encoding_splits_512_into_170_170_172_and_separates_positions():
     encoding = SparsePositionalEncoding(512)
     assert encoding.axis_dims == (170, 170, 172)
@@ -86,8 +97,8 @@ def test_patch_centres_back_project_each_patch_mean_into_the_base_frame():
     T_base_cam[0, :3, 3] = torch.tensor([1.0, 0.0, 0.5])
     centres, valid = patch_centres(depth, K, T_base_cam, (1, 2))
     assert valid.tolist() == [[False, True]]
-    # right patch: pixel centres u in 4.5..7.5 (mean 6), v in 0.5..3.5 (mean 2), z = 2
-    torch.testing.assert_close(centres[0, 1], torch.tensor([1.0 + (6 - 4) * 2 / 4, 0.0, 2.5]))
+    # right patch: pixel centres (integer coordinates) u in 4..7 (mean 5.5), v in 0..3 (mean 1.5), z = 2
+    torch.testing.assert_close(centres[0, 1], torch.tensor([1.0 + (5.5 - 4) * 2 / 4, (1.5 - 2) * 2 / 4, 2.5]))
 
 
 def test_interpolation_weights_the_three_nearest_patches_by_inverse_distance():

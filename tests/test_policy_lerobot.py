@@ -105,7 +105,7 @@ def test_preprocessor_builds_cloud_and_routed_features_with_standard_step_names(
     assert names == [
         "RenameObservationsProcessorStep",
         "AddBatchDimensionProcessorStep",
-        "FlexivRawObservationStep",
+        "RawArmObservationStep",
         "FilterAndFillProcessorStep",
         "DeviceProcessorStep",
         "NormalizerProcessorStep",

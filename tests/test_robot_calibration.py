@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from lerobot_lidea.dataset.raw_arm_layout import TCP_NAMES
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector, tcp_vector_to_pose
 from lerobot_lidea.robot import cli_calibrate
 from lerobot_lidea.robot.calibration import (
@@ -19,8 +20,8 @@ from lerobot_lidea.robot.calibration import (
     save_calibration,
     solve_eye_to_hand,
 )
-from lerobot_lidea.robot.cli_calibrate import HandEyeConfig, run_hand_eye
-from lerobot_lidea.robot.features import TCP_ACTION_NAMES, TCP_NAMES
+from lerobot_lidea.robot.features import TCP_ACTION_NAMES
+from lerobot_lidea.robot.hand_eye import HandEyeConfig, run_hand_eye
 from lerobot_lidea.sim.camera import D415Config, d415_camera
 
 CAMERA = d415_camera(D415Config())  # the simulated D415's pose and intrinsics: a realistic set-up

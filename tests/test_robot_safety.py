@@ -51,6 +51,12 @@ def assert_tcp_invariants(command, measured: np.ndarray, measured_width: float) 
     assert abs(command.width - np.clip(measured_width, 0, 0.085)) <= STEP.opening_m + 1e-12
 
 
+def test_rotation_angle_is_accurate_down_to_small_angles():
+    for angle in (1e-6, 0.15, 3.0):
+        R = Rotation.from_rotvec(angle * np.array([0.6, -0.8, 0.0])).as_matrix()
+        assert rotation_angle(TCP_DOWN, TCP_DOWN @ R) == pytest.approx(angle, rel=1e-9)
+
+
 def test_target_within_limits_passes_unchanged():
     measured = pose([0.6, 0.0, 0.2])
     command = make_filter().filter_tcp(action([0.61, 0.005, 0.19], width=0.06), measured, 0.05)

@@ -19,11 +19,11 @@ from lerobot_lidea.convert.cli import convert
 from lerobot_lidea.convert.sources.lerobot_robot import RobotRecordingConfig
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.validate import summarise, validate_dataset
+from lerobot_lidea.processors.raw_arm_observation import RawArmObservationStep
 from lerobot_lidea.robot.cameras import SimD415CameraConfig
 from lerobot_lidea.robot.config_flexiv_rizon4 import FlexivRizon4Config
 from lerobot_lidea.robot.features import RAW_STATE_NAMES, TCP_ACTION_NAMES
 from lerobot_lidea.robot.flexiv_rizon4 import FlexivRizon4
-from lerobot_lidea.robot.processor_raw_observation import FlexivRawObservationStep
 
 RAW_REPO, CONTRACT_REPO = "local/flexiv_sim_raw", "local/flexiv_sim_contract"
 HEIGHT, WIDTH = 48, 64
@@ -162,8 +162,8 @@ def test_a_lidea_policy_runs_through_lerobot_rollout(recording, converted, monke
     meta = LeRobotDataset(CONTRACT_REPO, root=converted).meta
     policy = make_policy(train.policy, ds_meta=meta)  # untrained: its actions exercise the safety filter too
     preprocessor, postprocessor = make_pre_post_processors(train.policy, dataset_stats=meta.stats)
-    assert any(isinstance(step, FlexivRawObservationStep) for step in preprocessor.steps), (
-        "make_lidea_pre_post_processors must include the lidea_flexiv_raw_observation step (after "
+    assert any(isinstance(step, RawArmObservationStep) for step in preprocessor.steps), (
+        "make_lidea_pre_post_processors must include the lidea_raw_arm_observation step (after "
         "to_batch_processor) for live robot observations, see docs/flexiv.md §1"
     )
     checkpoint = recording / "policy"

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 from lerobot_lidea.convert.errors import BadInputError
-from lerobot_lidea.convert.record import project_points
+from lerobot_lidea.geometry.camera import project_points
 from lerobot_lidea.geometry.human_mask import load_hand_mask
 
 # OpenPose hand skeleton: wrist -> each finger base, then along the finger; and the palm polygon.

@@ -14,6 +14,7 @@ import numpy as np
 
 from lerobot_lidea.convert.errors import BadInputError, Scope
 from lerobot_lidea.dataset.contract import NUM_HAND_KEYPOINTS, NUM_JOINTS, STATE_DIM, HandKeypoint
+from lerobot_lidea.geometry.camera import project_points, rescale_intrinsics
 from lerobot_lidea.geometry.validation import check_intrinsics, check_rigid_transform
 
 HAND_SIDES = ("right", "left")
@@ -139,7 +140,7 @@ class FrameRecord:
             rgb=cv2.resize(
                 self.rgb, (width, height), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
             ),
-            K=scale_intrinsics(self.K, scale_x, scale_y),
+            K=rescale_intrinsics(self.K, self.image_size, (height, width)),
             depth_m=_resize_nearest(self.depth_m, height, width),
             hand_mask=_resize_nearest(self.hand_mask, height, width),
             calibrated_size=(height, width),
@@ -179,22 +180,6 @@ class PairRecord:
             },
             roi_box=(self.roi_box * scale).astype(np.float32),
         )
-
-
-def project_points(points_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """(N, 3) camera-frame points -> (N, 2) pixel coordinates (u = column, v = row)."""
-    uvw = points_cam @ np.asarray(K, dtype=np.float64).T
-    return uvw[:, :2] / uvw[:, 2:3]
-
-
-def scale_intrinsics(K: np.ndarray, scale_x: float, scale_y: float) -> np.ndarray:
-    """K of an image resampled by (scale_x, scale_y) with pixel centres aligned (u' + 0.5 = s (u + 0.5))."""
-    K = np.array(K, dtype=np.float64)
-    K[0] *= scale_x
-    K[1] *= scale_y
-    K[0, 2] += 0.5 * (scale_x - 1.0)
-    K[1, 2] += 0.5 * (scale_y - 1.0)
-    return K
 
 
 def _resize_nearest(image: np.ndarray | None, height: int, width: int) -> np.ndarray | None:

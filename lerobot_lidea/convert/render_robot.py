@@ -21,13 +21,12 @@ import mujoco
 import numpy as np
 
 from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, JOINT_NAMES
+from lerobot_lidea.geometry.camera import PinholeCamera, add_camera_to_spec, mujoco_camera_quat
 from lerobot_lidea.robot.kinematics import default_urdf_path
-from lerobot_lidea.sim.camera import PinholeCamera, add_camera_to_spec
 
 FINGER_JOINT = "finger_joint"
 CAMERA_NAME = "data_camera"
 VISUAL_GROUP = 1  # MuJoCo's URDF import puts <visual> geoms in group 1 (contype 0), <collision> in group 0
-_GL_FROM_CV = np.diag([1.0, -1.0, -1.0])
 
 
 @dataclass
@@ -140,10 +139,8 @@ class RobotRenderer:
         """The robot at ``joints`` (7,) rad and ``gripper_width_m``, seen by the camera (K, T_base_cam)."""
         model, data, renderer = self._model(K, height, width)
         camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_NAME)
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, (np.asarray(T_base_cam)[:3, :3] @ _GL_FROM_CV).flatten())
         model.cam_pos[camera_id] = np.asarray(T_base_cam)[:3, 3]
-        model.cam_quat[camera_id] = quat
+        model.cam_quat[camera_id] = mujoco_camera_quat(T_base_cam)
         self._set_joints(model, data, joints, gripper_width_m)
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)

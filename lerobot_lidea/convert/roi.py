@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lerobot_lidea.convert.record import project_points
+from lerobot_lidea.geometry.camera import project_points
 from lerobot_lidea.geometry.gripper_template import GripperTemplate
 
 DEFAULT_MARGIN = 0.25  # grow the tight box by this fraction of its size on every side

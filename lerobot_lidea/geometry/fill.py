@@ -12,12 +12,13 @@ means. The human filter runs before the voxel grid because it needs each point's
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lerobot_lidea.dataset.contract import JOINT_NAMES, NUM_JOINTS, Embodiment
+from lerobot_lidea.dataset.contract import Embodiment
 from lerobot_lidea.geometry.gripper_template import GripperTemplate, check_opening
 from lerobot_lidea.geometry.human_mask import dilate_mask, hand_mask_from_array
 from lerobot_lidea.geometry.validation import (
@@ -25,7 +26,6 @@ from lerobot_lidea.geometry.validation import (
     check_embodiment,
     check_finite_number,
     check_image_shape,
-    check_intrinsics,
     check_points,
     check_rigid_transform,
     to_numpy,
@@ -36,7 +36,9 @@ if TYPE_CHECKING:
     from lerobot_lidea.geometry.robot_filter import RobotFilter
 
 DEFAULT_GRIPPER_COLOR = (0.5, 0.5, 0.5)
-GRIPPER_JOINT_NAMES = ("finger_joint", "right_finger_joint")  # each = opening / 2 in the bundled URDF
+# A parallel gripper's joints in a robot description: each pad's displacement = opening / 2 (the bundled URDF
+# and any description the policy serves).
+GRIPPER_JOINT_NAMES = ("finger_joint", "right_finger_joint")
 
 
 def fill_gripper(
@@ -116,20 +118,23 @@ class HybridCloud:
     stage_counts: dict[str, int] = field(default_factory=dict)
 
 
+def arm_joint_names(joint_names: Sequence[str]) -> tuple[str, ...]:
+    """The arm joints among a robot description's actuated ``joint_names``: all but the gripper's."""
+    return tuple(name for name in joint_names if name not in GRIPPER_JOINT_NAMES)
+
+
 def robot_joint_vector(robot_filter: RobotFilter, joints: ArrayLike, opening: float) -> np.ndarray:
-    """Arrange the 7 arm joints (rad) and the gripper opening into ``robot_filter.joint_names`` order."""
+    """Arrange the arm joints (the description's non-gripper joints in its order, rad or m) and the gripper
+    opening into ``robot_filter.joint_names`` order."""
+    arm = arm_joint_names(robot_filter.joint_names)
     joints = np.asarray(joints, dtype=np.float64).reshape(-1)
-    if joints.shape != (NUM_JOINTS,) or not np.isfinite(joints).all():
+    if joints.shape != (len(arm),) or not np.isfinite(joints).all():
         raise ValueError(
-            f"joint_positions must be {NUM_JOINTS} finite arm angles (rad), got {joints.tolist()}"
+            f"joint_positions must be {len(arm)} finite positions of the arm joints {list(arm)}, got "
+            f"{joints.tolist()}"
         )
-    values = dict(zip(JOINT_NAMES, joints, strict=True))
+    values = dict(zip(arm, joints, strict=True))
     values.update(dict.fromkeys(GRIPPER_JOINT_NAMES, check_opening(opening) / 2))
-    missing = [name for name in robot_filter.joint_names if name not in values]
-    if missing:
-        raise ValueError(
-            f"robot description has joints {missing} that the contract's joints/opening do not set"
-        )
     return np.array([values[name] for name in robot_filter.joint_names])
 
 
@@ -137,13 +142,6 @@ def _take(keep: np.ndarray, *arrays: np.ndarray | None) -> list[np.ndarray | Non
     """Rows of each array where ``keep``; ``take`` is several times faster than boolean indexing of (N, 3)."""
     rows = np.flatnonzero(keep)
     return [None if a is None else a.take(rows, axis=0) for a in arrays]
-
-
-def subsample_camera(K: ArrayLike, stride: int) -> np.ndarray:
-    """Intrinsics of the image ``image[::stride, ::stride]`` (pixel (u, v) of it is pixel (s u, s v))."""
-    K = check_intrinsics(K, "K").copy()
-    K[:2] /= stride
-    return K
 
 
 def filter_and_fill(
@@ -167,7 +165,8 @@ def filter_and_fill(
         depth: (H, W) depth in metres (holes 0/NaN/inf dropped). K, T_base_cam: the camera (3x3, 4x4).
         T_base_tcp, opening: the TCP pose and gripper width (robot proprioception, or the fitted virtual
             gripper of a human frame, i.e. ``observation.state``).
-        embodiment: ``Embodiment.ROBOT`` (needs ``joint_positions`` (7,) rad and ``robot_filter``) or
+        embodiment: ``Embodiment.ROBOT`` (needs ``joint_positions``, the arm joints of ``robot_filter``'s
+            description in its order, and ``robot_filter``) or
             ``Embodiment.HUMAN`` (needs ``hand_mask`` (H, W) in any format ``hand_mask_from_array`` takes).
         rgb: optional (H, W, 3) colours. template: defaults to ``GripperTemplate()``.
     """

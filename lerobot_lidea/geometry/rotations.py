@@ -2,8 +2,10 @@
 
 rot6d is RISE-2's / pytorch3d's 6D representation: the first two ROWS of the rotation matrix, flattened
 ``[R00, R01, R02, R10, R11, R12]``; the inverse orthonormalises those rows with Gram-Schmidt and completes the
-third row with their cross product. The TCP vector of ``observation.state`` / ``action`` is
-``[x, y, z, r6 (6), width]`` (metres), pose in the robot base frame.
+third row with their cross product. That is exactly pytorch-kinematics' ``matrix_to_rotation_6d`` /
+``rotation_6d_to_matrix`` (ported from pytorch3d), which do the work here, so no transpose is needed. The TCP
+vector of ``observation.state`` / ``action`` is ``[x, y, z, r6 (6), width]`` (metres), pose in the robot base
+frame.
 
 The rot6d and TCP-vector functions accept NumPy arrays or torch tensors with any leading batch dimensions and
 return the same type (torch versions are differentiable, for the policy). Quaternion helpers are NumPy only
@@ -11,6 +13,8 @@ return the same type (torch versions are differentiable, for the policy). Quater
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -20,46 +24,34 @@ from lerobot_lidea.dataset.contract import STATE_DIM
 
 ArrayLike = np.ndarray | torch.Tensor
 
-_EPS = 1e-8
-
-
-def _normalize(v: ArrayLike) -> ArrayLike:
-    if isinstance(v, torch.Tensor):
-        return v / v.norm(dim=-1, keepdim=True).clamp_min(_EPS)
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), _EPS)
-
-
-def _cross(a: ArrayLike, b: ArrayLike) -> ArrayLike:
-    if isinstance(a, torch.Tensor):
-        return torch.linalg.cross(a, b, dim=-1)
-    return np.cross(a, b)
-
-
-def _stack_rows(rows: list[ArrayLike]) -> ArrayLike:
-    if isinstance(rows[0], torch.Tensor):
-        return torch.stack(rows, dim=-2)
-    return np.stack(rows, axis=-2)
-
 
 def _check_last_dims(x: ArrayLike, shape: tuple[int, ...], name: str) -> None:
     if tuple(x.shape[len(x.shape) - len(shape) :]) != shape:
         raise ValueError(f"{name} must have shape (..., {', '.join(map(str, shape))}), got {tuple(x.shape)}")
 
 
+def _torch_library_call(function: Callable[[torch.Tensor], torch.Tensor], x: ArrayLike) -> ArrayLike:
+    """``function(x)`` for a tensor; for a NumPy array, on a torch copy, returned as NumPy (same dtype)."""
+    if isinstance(x, torch.Tensor):
+        return function(x)
+    return function(torch.from_numpy(np.array(x))).numpy()
+
+
 def matrix_to_rot6d(R: ArrayLike) -> ArrayLike:
     """(..., 3, 3) rotation matrices -> (..., 6) first two rows, flattened."""
+    # pytorch-kinematics (which loads MuJoCo): only when used, not on `import lerobot_lidea`
+    from pytorch_kinematics.transforms import matrix_to_rotation_6d
+
     _check_last_dims(R, (3, 3), "R")
-    return R[..., :2, :].reshape(*R.shape[:-2], 6)
+    return _torch_library_call(matrix_to_rotation_6d, R)
 
 
 def rot6d_to_matrix(rot6d: ArrayLike) -> ArrayLike:
     """(..., 6) -> (..., 3, 3): Gram-Schmidt on the two rows, third row = row1 x row2 (a proper rotation)."""
+    from pytorch_kinematics.transforms import rotation_6d_to_matrix  # only when used, as above
+
     _check_last_dims(rot6d, (6,), "rot6d")
-    a1, a2 = rot6d[..., :3], rot6d[..., 3:]
-    b1 = _normalize(a1)
-    b2 = _normalize(a2 - (b1 * a2).sum(-1, keepdims=True) * b1)
-    b3 = _cross(b1, b2)
-    return _stack_rows([b1, b2, b3])
+    return _torch_library_call(rotation_6d_to_matrix, rot6d)
 
 
 def pose_to_tcp_vector(T_base_tcp: ArrayLike, width: ArrayLike | float) -> ArrayLike:

@@ -1,7 +1,7 @@
 """Depth image -> point cloud, and the workspace crop.
 
-Pinhole model: a pixel (u = column, v = row) with depth z (metres, along the optical axis) maps to the camera
-point ``z * K^-1 [u, v, 1]``; pixel centres are at integer coordinates (OpenCV / RealSense convention).
+Pinhole model (``geometry/camera.py``): a pixel (u = column, v = row) with depth z (metres, along the optical
+axis) maps to the camera point ``z * K^-1 [u, v, 1]``; pixel centres are at integer coordinates.
 Depth holes, i.e. pixels with depth 0, NaN or +-inf, are dropped; negative depth is an error.
 """
 
@@ -11,6 +11,7 @@ import functools
 
 import numpy as np
 
+from lerobot_lidea.geometry.camera import pixel_rays
 from lerobot_lidea.geometry.validation import (
     ArrayLike,
     check_image_shape,
@@ -84,8 +85,7 @@ def _pixel_rays(K_bytes: bytes, R_bytes: bytes, height: int, width: int) -> tupl
     K = np.frombuffer(K_bytes).reshape(3, 3)
     R = np.frombuffer(R_bytes).reshape(3, 3)
     rows, cols = np.divmod(np.arange(height * width, dtype=np.float64), width)
-    y = (rows - K[1, 2]) / K[1, 1]
-    x = (cols - K[0, 2] - K[0, 1] * y) / K[0, 0]
+    x, y = pixel_rays(cols, rows, K)
     return tuple((R[axis, 0] * x + R[axis, 1] * y + R[axis, 2]).astype(np.float32) for axis in range(3))
 
 

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from lerobot_lidea.geometry.camera import pixel_rays, subsample_intrinsics
 from lerobot_lidea.geometry.unproject import (
     RGB_FLOAT_TOLERANCE,
     _as_depth_image,
@@ -172,8 +173,7 @@ def depth_to_voxels(
     height, width = depth.shape
     K = check_intrinsics(K, "K")
     if stride > 1:
-        K = K.copy()
-        K[:2] /= stride
+        K = subsample_intrinsics(K, stride)
     T = check_rigid_transform(T_base_cam, "T_base_cam")
     lo, hi = workspace_box(workspace_min, workspace_max)
     inverse_voxel = np.float32(1.0 / _check_voxel_size(voxel_size))
@@ -267,12 +267,12 @@ def depth_to_voxels_batched(
     depth = depth[:, ::stride, ::stride]
     batch, height, width = depth.shape
     device = depth.device
-    K = _batched(K, "K", (3, 3), batch, device).clone()
+    K = _batched(K, "K", (3, 3), batch, device)
     T = _batched(T_base_cam, "T_base_cam", (4, 4), batch, device)
     for item in range(batch):  # the NumPy checks, one small matrix each
         check_intrinsics(K[item].cpu(), "K")
         check_rigid_transform(T[item].cpu(), "T_base_cam")
-    K[:, :2] /= stride
+    K = subsample_intrinsics(K, stride)
     lo, hi = (torch.from_numpy(corner).to(device) for corner in workspace_box(workspace_min, workspace_max))
     inverse_voxel = float(np.float32(1.0 / _check_voxel_size(voxel_size)))
 
@@ -281,8 +281,7 @@ def depth_to_voxels_batched(
         torch.arange(height * width, dtype=torch.float64, device=device).div(width, rounding_mode="floor"),
         torch.arange(height * width, device=device).remainder(width).to(torch.float64),
     )
-    y = (rows - K[:, 1, 2, None]) / K[:, 1, 1, None]
-    x = (cols - K[:, 0, 2, None] - K[:, 0, 1, None] * y) / K[:, 0, 0, None]
+    x, y = pixel_rays(cols, rows, K[:, None])
     R, t = T[:, :3, :3], T[:, :3, 3].float()
     z = depth.reshape(batch, -1).float()
     finite = torch.isfinite(z)

@@ -16,17 +16,6 @@ from torch import Tensor
 from lerobot_lidea.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
 
 
-def _axis_rotation(angle: Tensor, axis: int) -> Tensor:
-    """(B,) angles → (B, 3, 3) rotations about x (0), y (1) or z (2)."""
-    c, s = angle.cos(), angle.sin()
-    R = torch.eye(3, dtype=angle.dtype, device=angle.device).repeat(len(angle), 1, 1)
-    i, j = [(1, 2), (0, 2), (0, 1)][axis]
-    R[:, i, i], R[:, j, j] = c, c
-    sign = -1.0 if axis == 1 else 1.0  # right-handed rotation about y: [[c, 0, s], [0, 1, 0], [-s, 0, c]]
-    R[:, i, j], R[:, j, i] = -sign * s, sign * s
-    return R
-
-
 def random_rigid_transforms(
     centroids: Tensor,
     max_translation: float,
@@ -34,13 +23,16 @@ def random_rigid_transforms(
     generator: torch.Generator | None = None,
 ) -> Tensor:
     """(B, 3) rotation centres → (B, 4, 4) transforms ``p ↦ R (p - c) + c + t``."""
+    # pytorch-kinematics (which loads MuJoCo): only when used, not on importing the policy
+    from pytorch_kinematics.transforms import euler_angles_to_matrix
+
     batch_size, dtype, device = len(centroids), centroids.dtype, centroids.device
 
     def uniform(*shape: int, limit: float) -> Tensor:
         return (torch.rand(*shape, generator=generator, device=device, dtype=dtype) * 2 - 1) * limit
 
-    angles = uniform(batch_size, 3, limit=math.radians(max_rotation_deg))
-    R = _axis_rotation(angles[:, 2], 2) @ _axis_rotation(angles[:, 1], 1) @ _axis_rotation(angles[:, 0], 0)
+    angles = uniform(batch_size, 3, limit=math.radians(max_rotation_deg))  # about x, y, z
+    R = euler_angles_to_matrix(angles.flip(-1), "ZYX")  # Rz @ Ry @ Rx
     t = uniform(batch_size, 3, limit=max_translation)
     T = torch.eye(4, dtype=dtype, device=device).repeat(batch_size, 1, 1)
     T[:, :3, :3] = R

@@ -100,6 +100,10 @@ class LideaConfig(PreTrainedConfig):
     depth_unit: str = "mm"
     robot_description: str = "builtin:rizon4_2f85"
     robot_filter_margin: float = 0.01
+    # Order of a live arm's raw `observation.state` (lerobot-rollout, the lidea_raw_arm_observation step):
+    # `<name>.pos` scalars of lerobot_lidea/dataset/raw_arm_layout.py, the joints named as in
+    # `robot_description`. None = that module's default order for the description's arm joints.
+    raw_state_names: list[str] | None = None
     # Filter-and-fill stages, on by default; off = the paper's Table IV ablations (lidea-benchmark).
     filter_robot: bool = True
     filter_human: bool = True

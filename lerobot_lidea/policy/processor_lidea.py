@@ -1,9 +1,10 @@
 """Pre/post-processor pipelines of the LIDEA policy (``make_lidea_pre_post_processors``).
 
 Pre-processor (standard step names kept, so LeRobot's CLI overrides apply):
-    rename_observations_processor → to_batch_processor → lidea_filter_and_fill (hybrid cloud, on the CPU, from
-    the raw state/joints/depth) → device_processor → normalizer_processor (IDENTITY for every feature type,
-    see ``configuration_lidea``) → lidea_dense_features (frozen E_H / E_R, on the policy device).
+    rename_observations_processor → to_batch_processor → lidea_raw_arm_observation (a live arm's raw state →
+    contract keys) → lidea_filter_and_fill (hybrid cloud, on the CPU, from the state/joints/depth) →
+    device_processor → normalizer_processor (IDENTITY for every feature type, see ``configuration_lidea``) →
+    lidea_dense_features (frozen E_H / E_R, on the policy device).
 Post-processor: unnormalizer_processor → device_processor (cpu). The policy already returns metres.
 
 Training and deployment run this same pipeline, so the point cloud and the features are built by one code
@@ -22,8 +23,8 @@ from lerobot.processor.factory import make_default_policy_processor_steps, make_
 from lerobot_lidea.policy.configuration_lidea import LideaConfig
 from lerobot_lidea.policy.dense_features_step import DenseFeaturesProcessorStep
 from lerobot_lidea.processors.cloud_cache import dataset_fingerprint
-from lerobot_lidea.processors.filter_and_fill import FilterAndFillProcessorStep
-from lerobot_lidea.robot.processor_raw_observation import FlexivRawObservationStep
+from lerobot_lidea.processors.filter_and_fill import FilterAndFillProcessorStep, robot_arm_joint_names
+from lerobot_lidea.processors.raw_arm_observation import RawArmObservationStep
 
 if TYPE_CHECKING:
     from lerobot.datasets import LeRobotDatasetMetadata
@@ -50,6 +51,15 @@ def make_filter_and_fill_step(
         fill_gripper=config.fill_gripper,
         hybrid_cloud_cache=cache,
         cache_dataset=dataset_fingerprint(dataset_meta) if cache and dataset_meta is not None else None,
+    )
+
+
+def make_raw_arm_observation_step(config: LideaConfig) -> RawArmObservationStep:
+    """Raw layout ``config.raw_state_names``; joints = the arm joints of ``config.robot_description``."""
+    return RawArmObservationStep(
+        camera=config.camera,
+        joint_names=robot_arm_joint_names(config.robot_description),
+        raw_state_names=config.raw_state_names,
     )
 
 
@@ -87,8 +97,8 @@ def make_lidea_pre_post_processors(
     input_steps = [
         steps.rename_observations,
         steps.add_batch_dim,
-        # Live Flexiv observations (lerobot-rollout) carry one flat raw state: split into the contract keys.
-        FlexivRawObservationStep(camera=config.camera),
+        # Live arm observations (lerobot-rollout) carry one flat raw state: split into the contract keys.
+        make_raw_arm_observation_step(config),
         make_filter_and_fill_step(config, dataset_meta=dataset_meta),
         steps.to_device,
         steps.normalize,

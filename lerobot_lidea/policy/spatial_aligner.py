@@ -1,12 +1,12 @@
 """Spatial aligner: dense 2D patch features → sparse 3D points by 3-NN inverse-distance interpolation in 3D.
 
-Each image patch gets a 3D centre (mean of its back-projected valid depth pixels, base frame). Every sparse
-voxel (on the stride-4 lattice) takes the inverse-distance-weighted mean (``1 / (d + 1e-6)``, normalised) of
-the features of its 3 nearest patch centres; the interpolated image features are concatenated to the voxel's
-cloud features and one shared MLP (Linear without bias + BatchNorm1d + ReLU per layer) runs over the whole
-packed batch (RISE-2's Aug-2025 fix: batch statistics over all samples, not per-sample BatchNorm). Patches
-without any valid depth pixel are excluded from the neighbour search (RISE-2 instead fills depth holes with
-block means).
+Each image patch gets a 3D centre (mean of its back-projected valid depth pixels, base frame; pixel centres
+at integer coordinates: ``geometry/camera.py``). Every sparse voxel (on the stride-4 lattice) takes the
+inverse-distance-weighted mean (``1 / (d + 1e-6)``, normalised) of the features of its 3 nearest patch
+centres; the interpolated image features are concatenated to the voxel's cloud features and one shared MLP
+(Linear without bias + BatchNorm1d + ReLU per layer) runs over the whole packed batch (RISE-2's Aug-2025 fix:
+batch statistics over all samples, not per-sample BatchNorm). Patches without any valid depth pixel are
+excluded from the neighbour search (RISE-2 instead fills depth holes with block means).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from lerobot_lidea.geometry.camera import unproject_pixels
 from lerobot_lidea.policy.sparse import SparseVoxels
 
 NUM_NEIGHBOURS = 3
@@ -28,26 +29,26 @@ def patch_centres(
 ) -> tuple[Tensor, Tensor]:
     """Base-frame 3D centre of every patch of an ``grid_hw`` grid over the image.
 
+    Every depth pixel back-projects through its centre (integer coordinates, ``geometry/camera.py``) and each
+    patch's centre is the mean of its valid pixels' points (adaptive average pooling). Patch (i, j) of an
+    h x w grid covers corner coordinates [j W / w, (j + 1) W / w] x [i H / h, (i + 1) H / h]; when the grid
+    divides the image its pixels' centres average to ((j + 0.5) W / w - 0.5, (i + 0.5) H / h - 0.5), the
+    centre of patch (i, j) of size p = W / w (that of the dense encoder's resized image, mapped back).
+
     Args:
         depth_m: (B, 1, H, W) z-depth in metres (0 = hole); K: (B, 3, 3) pixel intrinsics of that image;
         T_base_cam: (B, 4, 4) camera → base.
     Returns:
         centres (B, h*w, 3) metres, row-major over the grid, and valid (B, h*w) (patch has a depth pixel).
     """
-    batch_size, _, height, width = depth_m.shape
+    _, _, height, width = depth_m.shape
     v, u = torch.meshgrid(
-        torch.arange(height, device=depth_m.device, dtype=depth_m.dtype) + 0.5,
-        torch.arange(width, device=depth_m.device, dtype=depth_m.dtype) + 0.5,
+        torch.arange(height, device=depth_m.device, dtype=depth_m.dtype),
+        torch.arange(width, device=depth_m.device, dtype=depth_m.dtype),
         indexing="ij",
     )
     z = depth_m[:, 0]
-    fx, fy, cx, cy = (
-        K[:, 0, 0, None, None],
-        K[:, 1, 1, None, None],
-        K[:, 0, 2, None, None],
-        K[:, 1, 2, None, None],
-    )
-    points_cam = torch.stack([(u - cx) * z / fx, (v - cy) * z / fy, z], dim=1)  # (B, 3, H, W)
+    points_cam = unproject_pixels(u, v, z, K[:, None, None]).permute(0, 3, 1, 2)  # (B, 3, H, W)
     valid = (z > 0).to(depth_m.dtype)[:, None]
     pixel_share = F.adaptive_avg_pool2d(valid, grid_hw)
     mean_cam = F.adaptive_avg_pool2d(points_cam * valid, grid_hw) / pixel_share.clamp_min(_EPS)

@@ -24,11 +24,11 @@ import torch
 from lerobot.configs import PipelineFeatureType, PolicyFeature
 from lerobot.configs.types import FeatureType
 from lerobot.configs.video import DEPTH_METER_UNIT, DEPTH_MILLIMETER_UNIT
-from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry, TransitionKey
+from lerobot.processor import EnvTransition, ObservationProcessorStep, ProcessorStepRegistry, TransitionKey
 
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.contract import Embodiment
-from lerobot_lidea.geometry.fill import FilterAndFillParams, HybridCloud, filter_and_fill
+from lerobot_lidea.geometry.fill import FilterAndFillParams, HybridCloud, arm_joint_names, filter_and_fill
 from lerobot_lidea.geometry.fill import fill_gripper as fill_gripper_points
 from lerobot_lidea.geometry.gripper_template import GripperTemplate
 from lerobot_lidea.geometry.rotations import tcp_vector_to_pose
@@ -36,6 +36,7 @@ from lerobot_lidea.geometry.validation import check_embodiment
 from lerobot_lidea.processors.cloud_cache import CACHE_FORMAT, HybridCloudCache
 
 if TYPE_CHECKING:
+    from lerobot_lidea.geometry.robot_description import RobotDescription
     from lerobot_lidea.geometry.robot_filter import RobotFilter
 
 BUILTIN_PREFIX = "builtin:"
@@ -57,13 +58,27 @@ def resolve_robot_description(spec: str) -> Path:
     return path
 
 
-def load_robot_filter(spec: str, margin: float) -> RobotFilter:
-    from lerobot_lidea.geometry.robot_filter import RobotFilter  # trimesh, MuJoCo, pytorch-kinematics
+def load_robot_description(spec: str) -> RobotDescription:
+    """The URDF (or MJCF, ``.xml``) of ``spec`` (see :func:`resolve_robot_description`); imports trimesh,
+    MuJoCo and pytorch-kinematics on first use."""
+    from lerobot_lidea.geometry.robot_description import RobotDescription
 
     path = resolve_robot_description(spec)
     if path.suffix.lower() == ".xml":
-        return RobotFilter.from_mjcf(path, margin=margin)
-    return RobotFilter.from_urdf(path, margin=margin)
+        return RobotDescription.from_mjcf(path)
+    return RobotDescription.from_urdf(path)
+
+
+def load_robot_filter(spec: str, margin: float) -> RobotFilter:
+    from lerobot_lidea.geometry.robot_filter import RobotFilter
+
+    return RobotFilter(load_robot_description(spec), margin=margin)
+
+
+def robot_arm_joint_names(spec: str) -> list[str]:
+    """The arm joints of robot description ``spec`` in its order (the gripper's joints left out): the order
+    of ``observation.joints``."""
+    return list(arm_joint_names(load_robot_description(spec).joint_names))
 
 
 @dataclass
@@ -76,8 +91,8 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
         (B, 1, H, W) in ``depth_unit`` (LeRobot's default "mm"; 0 = hole); ``observation.camera.<camera>.K``
         (B, 9); ``observation.camera.<camera>.T_base_cam`` (B, 16); ``observation.state`` (B, 10) TCP vector;
         ``observation.embodiment`` (B, 1) (absent = robot, as in deployment); robot frames:
-        ``observation.joints`` (B, 7) rad; human frames: ``observation.images.<camera>_hand_mask``
-        (B, 1, H, W) in [0, 1].
+        ``observation.joints`` (B, J) the arm joints in the robot description's order (rad or m); human
+        frames: ``observation.images.<camera>_hand_mask`` (B, 1, H, W) in [0, 1].
 
     Writes:
         ``observation.pointcloud`` (B, max_points, 6) float32 ``[x, y, z, r, g, b]``: robot base frame,
@@ -185,16 +200,47 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
             raise KeyError(f"lidea_filter_and_fill needs {key!r} in the observation ({why})")
         return observation[key]
 
+    def __call__(self, transition: EnvTransition) -> EnvTransition:
+        """As the base class, but forgets the transition afterwards, so a later bare :meth:`observation`
+        call never reads (frame index, episode) from a stale one."""
+        try:
+            return super().__call__(transition)
+        finally:
+            self._current_transition = None
+
+    def _origin(self, b: int) -> str:
+        """``" (sample b, episode e, dataset index i)"``: where sample ``b`` came from, as far as the
+        transition's complementary data says (training batches carry ``episode_index`` and ``index``)."""
+        data = (self._current_transition or {}).get(TransitionKey.COMPLEMENTARY_DATA) or {}
+        origin = [f"sample {b}"]
+        for key, name in (("episode_index", "episode"), ("index", "dataset index")):
+            value = data.get(key)
+            if isinstance(value, torch.Tensor):
+                value = value.detach().cpu().numpy()
+            values = np.asarray(value).reshape(-1) if value is not None else np.empty(0)
+            if values.dtype.kind in "iuf" and len(values) > b:
+                origin.append(f"{name} {int(values[b])}")
+        return f" ({', '.join(origin)})"
+
     def _tcp(self, observation: dict[str, torch.Tensor], b: int) -> tuple[np.ndarray, float]:
         """TCP pose (4, 4) and gripper width (m, clipped to the stroke) of sample ``b``."""
         state = observation[contract.STATE_KEY][b].detach().cpu().double().numpy()
+        if state.shape != (contract.STATE_DIM,):
+            raise ValueError(
+                f"{contract.STATE_KEY}[{b}] must be the {contract.STATE_DIM}-value TCP vector "
+                f"[x, y, z, r6, width], got shape {tuple(state.shape)}{self._origin(b)}"
+            )
+        if not np.isfinite(state).all():
+            raise ValueError(
+                f"{contract.STATE_KEY}[{b}] contains NaN or inf values: {state.tolist()}{self._origin(b)}"
+            )
         T_base_tcp, opening = tcp_vector_to_pose(state)
         opening = float(opening)
         stroke = contract.GRIPPER_STROKE_M
         if not (np.isfinite(opening) and -WIDTH_TOLERANCE_M <= opening <= stroke + WIDTH_TOLERANCE_M):
             raise ValueError(
                 f"{contract.STATE_KEY}[{b}] gripper width (last value) must be in [0, {stroke}] m, the 2F-85 "
-                f"stroke, got {opening!r}"
+                f"stroke, got {opening!r}{self._origin(b)}"
             )
         return T_base_tcp, float(np.clip(opening, 0.0, stroke))
 

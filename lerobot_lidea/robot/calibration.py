@@ -9,7 +9,9 @@ The result lives in LeRobot's robot calibration file ``<calibration_dir>/<id>.js
 Other top-level keys of the file (LeRobot's own calibration, notes) are kept when a calibration is saved.
 ``T_base_cam`` maps camera (OpenCV: x right, y down, z forward) coordinates to robot base coordinates. ``K``
 overrides the intrinsics the camera reports (leave ``null`` for a RealSense, whose factory intrinsics are read
-from the device). Every observation of the robot carries both (``<cam>.K*`` / ``<cam>.T_base_cam*``).
+from the device); both follow the camera model of ``geometry/camera.py`` (OpenCV's: pixel centres at integer
+coordinates), as does the board detection below (``cv2.solvePnP``). Every observation of the robot carries
+both (``<cam>.K*`` / ``<cam>.T_base_cam*``).
 
 Eye-to-hand calibration: a ChArUco board is fixed to the gripper, the arm visits ``N`` poses, and at each one
 the board pose in the camera ``T_cam_board`` is estimated from the image. With the unknown but constant board
@@ -65,7 +67,7 @@ class CameraCalibration:
 
     @property
     def K_matrix(self) -> np.ndarray | None:
-        return None if self.K is None else np.asarray(self.K, dtype=np.float64).reshape(3, 3)
+        return None if self.K is None else check_intrinsics(self.K, "K")
 
 
 @dataclass

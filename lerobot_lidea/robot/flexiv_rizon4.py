@@ -21,6 +21,7 @@ from lerobot.cameras import Camera
 from lerobot.robots import Robot
 from lerobot.utils.decorators import check_if_already_connected, check_if_not_connected
 
+from lerobot_lidea.dataset.raw_arm_layout import TCP_NAMES, extrinsics_names, intrinsics_names
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
 from lerobot_lidea.robot.backends.base import (
     ArmBackend,
@@ -42,11 +43,9 @@ from lerobot_lidea.robot.features import (
     JOINT_ACTION_NAMES,
     JOINT_POSITION_NAMES,
     TCP_ACTION_NAMES,
-    TCP_NAMES,
-    extrinsics_names,
-    intrinsics_names,
     raw_state_names,
 )
+from lerobot_lidea.robot.hand_eye import HandEyeConfig, run_hand_eye
 from lerobot_lidea.robot.kinematics import TcpForwardKinematics
 from lerobot_lidea.robot.safety import ActionSafetyFilter, JointCommand, StepLimits, TcpCommand, WorkspaceBox
 from lerobot_lidea.robot.watchdog import CommandWatchdog, require_fresh
@@ -173,8 +172,6 @@ class FlexivRizon4(Robot):
 
     def calibrate(self) -> None:
         """Eye-to-hand camera calibration with a ChArUco board on the gripper (``lidea-calibrate-camera``)."""
-        from lerobot_lidea.robot.cli_calibrate import HandEyeConfig, run_hand_eye
-
         for camera in self.config.cameras:
             run_hand_eye(self, camera, HandEyeConfig())
 

@@ -111,8 +111,7 @@ class JointCommand:
 
 def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
     """Geodesic angle (rad) between two rotation matrices."""
-    cos = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
-    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return float(Rotation.from_matrix(R_a.T @ R_b).magnitude())
 
 
 def _as_finite_vector(values: np.ndarray | list[float], size: int, what: str) -> np.ndarray:

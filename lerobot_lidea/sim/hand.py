@@ -24,6 +24,7 @@ from functools import cached_property
 import mujoco
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
 
 from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, HandKeypoint
 from lerobot_lidea.geometry.hand_fit import DEFAULT_TIP_BIAS_M, fit_gripper_to_hand
@@ -85,18 +86,12 @@ _BONE_PARENTS = np.array([a for a, _, _ in BONES])
 _BONE_CHILDREN = np.array([b for _, b, _ in BONES])
 
 
-def _rotate(vector: np.ndarray, unit_axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues' rotation of ``vector`` about ``unit_axis`` by ``angle`` (rad)."""
-    cos, sin = np.cos(angle), np.sin(angle)
-    return vector * cos + np.cross(unit_axis, vector) * sin + unit_axis * unit_axis.dot(vector) * (1 - cos)
-
-
 def _chain(base: np.ndarray, direction: np.ndarray, axis: np.ndarray, lengths, flexions) -> list[np.ndarray]:
     """Joint positions of a planar chain flexing about ``axis`` (each flexion adds to the previous)."""
     points, angle = [base], 0.0
     for length, flexion in zip(lengths, flexions, strict=True):
         angle += flexion
-        points.append(points[-1] + length * _rotate(direction, axis, angle))
+        points.append(points[-1] + length * Rotation.from_rotvec(angle * axis).apply(direction))
     return points
 
 
@@ -114,11 +109,10 @@ def _finger_points(name: str, flexions) -> list[np.ndarray]:
 
 def _thumb_points(params: np.ndarray) -> list[np.ndarray]:
     """Thumb CMC..tip from the CMC rotation (rotation vector, 3) and the MCP and IP flexions."""
-    angle = np.linalg.norm(params[:3])
-    cmc_axis = params[:3] / angle if angle > 1e-12 else np.array([0.0, 0.0, 1.0])
+    cmc = Rotation.from_rotvec(params[:3])
     axis = np.cross(THUMB_REST_DIRECTION_H, [0.0, -1.0, 0.0])
-    axis = _rotate(axis / np.linalg.norm(axis), cmc_axis, angle)
-    direction = _rotate(THUMB_REST_DIRECTION_H, cmc_axis, angle)
+    axis = cmc.apply(axis / np.linalg.norm(axis))
+    direction = cmc.apply(THUMB_REST_DIRECTION_H)
     return _chain(THUMB_CMC_H, direction, axis, THUMB_LENGTHS, (0.0, params[3], params[4]))
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lerobot_lidea.dataset.contract import Embodiment
 
@@ -23,13 +24,6 @@ class Waypoint:
     opening: float
     duration: float
     hold: float = 0.0
-
-
-def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
-    """3x3 rotation about a unit ``axis`` by ``angle`` (rad)."""
-    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
 def top_down_rotation(closing_yaw: float) -> np.ndarray:
@@ -104,7 +98,7 @@ class MotionStyle:
     def tilt(self, R: np.ndarray) -> np.ndarray:
         """``R`` rotated by a small random tilt about the TCP's x and y axes."""
         tilt_x, tilt_y = self.rng.normal(0.0, self.tilt_std, size=2)
-        return R @ rotation_about([1, 0, 0], tilt_x) @ rotation_about([0, 1, 0], tilt_y)
+        return R @ Rotation.from_euler("XY", [tilt_x, tilt_y]).as_matrix()  # intrinsic: R @ Rx @ Ry
 
     def closing_yaw(self, symmetric_yaws) -> float:
         """Among an object's equivalent closing-axis yaws, the one nearest the preferred yaw."""

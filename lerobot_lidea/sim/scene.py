@@ -16,18 +16,14 @@ from functools import cache
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, Embodiment
 from lerobot_lidea.geometry import fit_gripper_to_hand
+from lerobot_lidea.geometry.camera import PinholeCamera, add_camera_to_spec
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector, tcp_vector_to_pose
 from lerobot_lidea.sim.appearance import SceneAppearance, add_scene_materials
-from lerobot_lidea.sim.camera import (
-    D415Config,
-    PinholeCamera,
-    add_camera_to_spec,
-    d415_camera,
-    d415_depth_artifacts,
-)
+from lerobot_lidea.sim.camera import D415Config, d415_camera, d415_depth_artifacts
 from lerobot_lidea.sim.hand import INDEX_TIP, THUMB_TIP, TIP_RADIUS_M, HandRig, HandSkeleton, add_hand_to_spec
 from lerobot_lidea.sim.robot import (
     DEFAULT_URDF,
@@ -273,14 +269,12 @@ class TabletopSim:
     def step_hand(self, T_base_tcp: np.ndarray, opening: float) -> None:
         """One control period moving the kinematic hand to a virtual-gripper target (with grasp assist)."""
         T_start, opening_start = self.hand_pose, self.hand_opening
-        quat_start, quat_goal = np.zeros(4), np.zeros(4)
-        mujoco.mju_mat2Quat(quat_start, T_start[:3, :3].flatten())
-        mujoco.mju_mat2Quat(quat_goal, np.ascontiguousarray(T_base_tcp[:3, :3]).flatten())
+        slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_start[:3, :3], T_base_tcp[:3, :3]])))
         for i in range(1, self.n_substeps + 1):
             s = i / self.n_substeps
             T = np.eye(4)
             T[:3, 3] = (1 - s) * T_start[:3, 3] + s * T_base_tcp[:3, 3]
-            T[:3, :3] = _slerp_matrix(quat_start, quat_goal, s)
+            T[:3, :3] = slerp(s).as_matrix()
             commanded = (1 - s) * opening_start + s * opening
             self._update_grasp_assist(commanded)
             actual = max(commanded, self._grasp_opening) if self.grasped_body else commanded
@@ -476,23 +470,3 @@ class TabletopSim:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def _slerp_matrix(quat_a: np.ndarray, quat_b: np.ndarray, s: float) -> np.ndarray:
-    """Rotation matrix of the spherical interpolation between two unit quaternions."""
-    if np.dot(quat_a, quat_b) < 0:
-        quat_b = -quat_b
-    relative, neg_a = np.zeros(4), np.zeros(4)
-    mujoco.mju_negQuat(neg_a, quat_a)
-    mujoco.mju_mulQuat(relative, neg_a, quat_b)
-    velocity = np.zeros(3)
-    mujoco.mju_quat2Vel(velocity, relative, 1.0)
-    partial = np.zeros(4)
-    mujoco.mju_axisAngle2Quat(
-        partial, velocity / max(np.linalg.norm(velocity), 1e-12), np.linalg.norm(velocity) * s
-    )
-    quat = np.zeros(4)
-    mujoco.mju_mulQuat(quat, quat_a, partial)
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, quat)
-    return R.reshape(3, 3)

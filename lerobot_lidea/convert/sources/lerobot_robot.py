@@ -1,6 +1,7 @@
 """Robot recordings made with ``lerobot-record`` on the Flexiv Rizon 4 -> robot demos of the data contract.
 
-``lerobot-record`` stores the robot's raw scalar features (:mod:`lerobot_lidea.robot.features`): a 42-D
+``lerobot-record`` stores the robot's raw scalar features (the arm layout of
+:mod:`lerobot_lidea.dataset.raw_arm_layout` with the contract's joints ``joint1`` … ``joint7``): a 42-D
 ``observation.state`` (TCP vector, joints, per-camera K and T_base_cam) and a 10-D TCP action, or an 8-D
 joint action (joints + gripper width) in joint mode. This post-processing splits the raw state into the
 contract keys, attaches (or replaces) the camera calibration from ``--calibration`` (the file of
@@ -25,9 +26,11 @@ from lerobot_lidea.convert.record import FrameRecord
 from lerobot_lidea.convert.sources.base import EpisodeSpec, OpenEpisode, OutputKind, Source
 from lerobot_lidea.convert.sources.common import require_key
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.dataset.raw_arm_layout import joint_action_names, split_raw_state
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
-from lerobot_lidea.robot.features import JOINT_ACTION_NAMES, split_raw_state
 from lerobot_lidea.robot.kinematics import TcpForwardKinematics
+
+JOINT_ACTION_NAMES = joint_action_names(contract.JOINT_NAMES)
 
 
 @ConvertConfig.register_subclass("robot")
@@ -125,7 +128,7 @@ class RobotRecordingSource(Source):
                     }
                     parts[contract.STATE_KEY] = state
                 else:
-                    parts = split_raw_state(state, state_names, camera)
+                    parts = split_raw_state(state, state_names, contract.JOINT_NAMES, camera)
                 T_base_cam = (
                     T_calibrated if T_calibrated is not None else parts.get(contract.extrinsics_key(camera))
                 )

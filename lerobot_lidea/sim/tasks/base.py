@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lerobot_lidea.sim.appearance import ObjectColor, jitter_color
 from lerobot_lidea.sim.motion import MotionStyle, Waypoint
@@ -108,7 +109,7 @@ def set_free_body_pose(sim: TabletopSim, body_name: str, position, yaw: float) -
     joint = sim.model.body_jntadr[sim.body_id(body_name)]
     qpos, qvel = sim.model.jnt_qposadr[joint], sim.model.jnt_dofadr[joint]
     sim.data.qpos[qpos : qpos + 3] = position
-    sim.data.qpos[qpos + 3 : qpos + 7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    sim.data.qpos[qpos + 3 : qpos + 7] = Rotation.from_euler("z", yaw).as_quat(scalar_first=True)
     sim.data.qvel[qvel : qvel + 6] = 0.0
 
 

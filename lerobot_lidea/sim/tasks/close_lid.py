@@ -13,10 +13,11 @@ from collections.abc import Iterator
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lerobot_lidea.dataset.contract import Embodiment
 from lerobot_lidea.sim.appearance import ObjectColor
-from lerobot_lidea.sim.motion import MotionStyle, Waypoint, pose, rotation_about
+from lerobot_lidea.sim.motion import MotionStyle, Waypoint, pose
 from lerobot_lidea.sim.tasks.base import TabletopTask, add_box_body, park_free_body, set_free_body_pose
 
 LAPTOP, LID, HINGE, DISTRACTOR = "laptop", "laptop/lid", "laptop/hinge", "laptop_distractor"
@@ -84,7 +85,7 @@ class CloseLidTask(TabletopTask):
         yaw = rng.uniform(-np.deg2rad(20), np.deg2rad(20))
         hinge_xy = np.array([rng.uniform(0.5, 0.55), rng.uniform(-0.14, 0.08)])
         sim.model.body_pos[self._laptop] = [*hinge_xy, 0.0]
-        sim.model.body_quat[self._laptop] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+        sim.model.body_quat[self._laptop] = Rotation.from_euler("z", yaw).as_quat(scalar_first=True)
         sim.data.qpos[self._hinge_qpos] = rng.uniform(np.deg2rad(95), np.deg2rad(115))
         if ood:
             side = 1.0 if hinge_xy[1] < -0.03 else -1.0
@@ -109,7 +110,7 @@ class CloseLidTask(TabletopTask):
         """TCP pose whose fingertips are ``standoff`` off the lid's outer face, ``radius`` from the hinge."""
         R_laptop = sim.data.xmat[self._laptop].reshape(3, 3)
         hinge = sim.data.xpos[self._laptop] + R_laptop @ [0, 0, 2 * BASE_HALF[2]]
-        R_lid = R_laptop @ rotation_about([0, -1, 0], angle)
+        R_lid = R_laptop @ Rotation.from_rotvec([0.0, -angle, 0.0]).as_matrix()  # opened about -y
         normal = R_lid @ [0, 0, 1]  # the outer face's normal (faces the robot when open)
         surface = hinge + R_lid @ [radius, across, 2 * LID_HALF[2]]
         # Fingers point into the face, tilted down towards the table (a natural, reachable push).

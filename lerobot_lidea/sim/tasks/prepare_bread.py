@@ -14,6 +14,7 @@ from collections.abc import Iterator
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lerobot_lidea.dataset.contract import Embodiment
 from lerobot_lidea.sim.appearance import ObjectColor
@@ -149,7 +150,7 @@ class PrepareBreadTask(TabletopTask):
         for body, position in zip(self._static.values(), xy, strict=False):
             yaw = rng.uniform(-np.deg2rad(20), np.deg2rad(20))
             sim.model.body_pos[body] = [*position, 0.0]
-            sim.model.body_quat[body] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+            sim.model.body_quat[body] = Rotation.from_euler("z", yaw).as_quat(scalar_first=True)
         mujoco.mj_kinematics(sim.model, sim.data)
         toaster_yaw = body_yaw(sim, TOASTER)
         toast_center = sim.data.xpos[self._static[TOASTER]] + [0, 0, SLOT_FLOOR_Z + TOAST_HALF[2] + 0.001]

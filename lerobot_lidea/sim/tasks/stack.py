@@ -11,6 +11,7 @@ from collections.abc import Iterator
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lerobot_lidea.dataset.contract import Embodiment
 from lerobot_lidea.sim.appearance import ObjectColor
@@ -18,7 +19,6 @@ from lerobot_lidea.sim.motion import (
     MotionStyle,
     Waypoint,
     pose,
-    rotation_about,
     top_down_rotation,
     wrap_angle,
 )
@@ -110,7 +110,7 @@ class StackTask(TabletopTask):
         base = sim.data.xpos[sim.body_id(BASE)].copy()
         relative_yaw = wrap_angle(body_yaw(sim, BASE) - body_yaw(sim, PICK))
         relative_yaw = (relative_yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4  # cubes: align modulo 90 deg
-        R_place = rotation_about([0, 0, 1], relative_yaw) @ T_tcp[:3, :3]
+        R_place = Rotation.from_euler("z", relative_yaw).as_matrix() @ T_tcp[:3, :3]
         block_target = base + [0, 0, BASE_HALF + PICK_HALF + 0.004]
         tcp_target = block_target - R_place @ pick_in_tcp[:3] + style.jitter() * [1, 1, 0]
         yield Waypoint(pose(R_place, tcp_target + [0, 0, 0.06]), 0.0, style.duration(1.5))

@@ -1,12 +1,14 @@
-"""``lidea_flexiv_raw_observation``: the live Flexiv observation → the LIDEA data-contract keys.
+"""``lidea_raw_arm_observation``: a live observation of a LeRobot arm → the LIDEA data-contract keys.
 
 ``lerobot-rollout`` hands the policy pre-processor the robot's scalar features as one ``observation.state``
-(the raw layout of :mod:`lerobot_lidea.robot.features`) plus the camera images, the depth still ``uint16``
-millimetres. This step splits the raw state into ``observation.state`` (TCP vector), ``observation.joints``,
-``observation.camera.<cam>.K`` / ``.T_base_cam``, converts depth to float32 millimetres (what
-``LeRobotDataset`` yields) and adds the robot-frame constants of the contract (embodiment 0, zero hand
-keypoints, empty hand mask). Observations that already carry the contract keys (training batches) pass through
-unchanged, so the step can sit first in the ``lidea`` pre-processor for both training and deployment.
+(the raw layout of :mod:`lerobot_lidea.dataset.raw_arm_layout`) plus the camera images, the depth still
+``uint16`` millimetres. This step splits the raw state into ``observation.state`` (TCP vector),
+``observation.joints`` (the arm joints in ``joint_names`` order), ``observation.camera.<cam>.K`` /
+``.T_base_cam``, converts depth to float32 millimetres (what ``LeRobotDataset`` yields) and adds the
+robot-frame constants of the contract (embodiment 0, zero hand keypoints, empty hand mask). Observations that
+already carry the contract keys (training batches) pass through unchanged, so the step can sit in the
+``lidea`` pre-processor for both training and deployment. Nothing here is specific to one robot: the layout is
+configuration (``joint_names``, ``raw_state_names``), by default the Flexiv Rizon 4's.
 """
 
 from __future__ import annotations
@@ -20,17 +22,30 @@ from lerobot.configs.types import FeatureType
 from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry
 
 from lerobot_lidea.dataset import contract
-from lerobot_lidea.robot.features import RAW_STATE_NAMES, split_raw_state
+from lerobot_lidea.dataset.raw_arm_layout import raw_state_names, split_raw_state
 
 
 @dataclass
-@ProcessorStepRegistry.register("lidea_flexiv_raw_observation")
-class FlexivRawObservationStep(ObservationProcessorStep):
-    """Split the raw Flexiv ``observation.state`` into the data contract's keys (identity on contract
-    data)."""
+@ProcessorStepRegistry.register("lidea_raw_arm_observation")
+class RawArmObservationStep(ObservationProcessorStep):
+    """Split a raw arm ``observation.state`` into the data contract's keys (identity on contract data).
+
+    ``joint_names``: the arm joints (robot-description names, without ``.pos``) in the description's order,
+    which ``observation.joints`` keeps. ``raw_state_names``: the order of the raw state; None = the default
+    layout for ``joint_names`` and ``camera`` (:func:`~lerobot_lidea.dataset.raw_arm_layout.raw_state_names`).
+    """
 
     camera: str = contract.DEFAULT_CAMERA
-    raw_state_names: list[str] = field(default_factory=lambda: list(RAW_STATE_NAMES))
+    joint_names: list[str] = field(default_factory=lambda: list(contract.JOINT_NAMES))
+    raw_state_names: list[str] | None = None
+
+    def __post_init__(self) -> None:
+        self.joint_names = list(self.joint_names)
+        self.raw_state_names = list(
+            self.raw_state_names
+            if self.raw_state_names is not None
+            else raw_state_names(self.joint_names, [self.camera])
+        )
 
     def _is_raw_state(self, state_dim: int) -> bool:
         return state_dim == len(self.raw_state_names) and state_dim != contract.STATE_DIM
@@ -44,10 +59,12 @@ class FlexivRawObservationStep(ObservationProcessorStep):
                 return observation
             raise ValueError(
                 f"{contract.STATE_KEY} has {state.shape[-1]} values: expected the {contract.STATE_DIM}-D "
-                f"contract TCP vector or the {len(self.raw_state_names)}-D raw Flexiv state "
-                "(lerobot_lidea.robot.features)"
+                f"contract TCP vector or the {len(self.raw_state_names)}-D raw arm state "
+                "(lerobot_lidea.dataset.raw_arm_layout)"
             )
-        observation.update(split_raw_state(state.float(), self.raw_state_names, self.camera))
+        observation.update(
+            split_raw_state(state.float(), self.raw_state_names, self.joint_names, self.camera)
+        )
         batch_shape = state.shape[:-1]
         depth_key = contract.depth_key(self.camera)
         depth = observation.get(depth_key)
@@ -67,7 +84,11 @@ class FlexivRawObservationStep(ObservationProcessorStep):
         return observation
 
     def get_config(self) -> dict[str, Any]:
-        return {"camera": self.camera, "raw_state_names": list(self.raw_state_names)}
+        return {
+            "camera": self.camera,
+            "joint_names": list(self.joint_names),
+            "raw_state_names": list(self.raw_state_names),
+        }
 
     def transform_features(
         self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
@@ -82,7 +103,7 @@ class FlexivRawObservationStep(ObservationProcessorStep):
             return features
         shapes = {
             contract.STATE_KEY: contract.STATE_DIM,
-            contract.JOINTS_KEY: contract.NUM_JOINTS,
+            contract.JOINTS_KEY: len(self.joint_names),
             contract.intrinsics_key(self.camera): 9,
             contract.extrinsics_key(self.camera): 16,
             contract.HAND_KEYPOINTS_KEY: 3 * contract.NUM_HAND_KEYPOINTS,
@@ -96,3 +117,10 @@ class FlexivRawObservationStep(ObservationProcessorStep):
                 type=FeatureType.VISUAL, shape=(1, *rgb.shape[1:])
             )
         return {**features, PipelineFeatureType.OBSERVATION: observation_features}
+
+
+@dataclass
+@ProcessorStepRegistry.register("lidea_flexiv_raw_observation")
+class LegacyFlexivRawObservationStep(RawArmObservationStep):
+    """The step's name before it was made generic: pre-processors saved then (``{"camera",
+    "raw_state_names"}``, Flexiv joints ``joint1`` … ``joint7``) still load."""
