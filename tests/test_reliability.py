@@ -9,8 +9,10 @@ docs/reliability.md.
 import dataclasses
 import hashlib
 import json
+import logging
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -411,6 +413,87 @@ def test_api_raises_instead_of_coercing():
             fit_gripper_to_hand_sequence(np.stack([keypoints] * 3), smoothing=smoothing)
 
 
+def test_training_time_state_errors_name_the_key_the_episode_and_the_frame():
+    from lerobot.processor.converters import create_transition
+
+    step = FilterAndFillProcessorStep(
+        filter_robot=False, max_points=3000, voxel_size=0.01, gripper_point_spacing=0.01
+    )
+    where = {"episode_index": torch.tensor([4]), "index": torch.tensor([17])}
+    origin = r" \(sample 0, episode 4, dataset index 17\)"
+    valid = step(create_transition(observation=_processor_observation(1.0), complementary_data=where))
+    assert valid["observation"][contract.POINTCLOUD_MASK_KEY].any()
+    for value in (math.nan, math.inf):
+        observation = _processor_observation(1.0)
+        observation[contract.STATE_KEY][0] = value  # before: "T_base_tcp must be finite", no key or frame
+        with pytest.raises(
+            ValueError, match=rf"observation\.state\[0\] contains NaN or inf values.*{origin}"
+        ):
+            step(create_transition(observation=observation, complementary_data=where))
+    observation = _processor_observation(1.0)
+    observation[contract.STATE_KEY] = observation[contract.STATE_KEY][:7]
+    with pytest.raises(ValueError, match=rf"observation\.state\[0\] must be the 10-value.*\(7,\){origin}"):
+        step(create_transition(observation=observation, complementary_data=where))
+    with pytest.raises(ValueError, match=rf"gripper width .* got 0\.5{origin}"):
+        step(create_transition(observation=_processor_observation(1.0, 0.5), complementary_data=where))
+    observation = _processor_observation(1.0)
+    observation[contract.STATE_KEY][1] = math.nan
+    with pytest.raises(
+        ValueError, match=r"observation\.state\[0\] contains NaN or inf values.* \(sample 0\)$"
+    ):
+        step.observation(observation)  # a bare observation: only the sample is known
+
+
+_JOINT_LIMIT = '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/>'
+
+
+def _urdf_joint(name: str, parent: str, child: str, origin: str = "") -> str:
+    return (
+        f'<joint name="{name}" type="revolute">{origin}<parent link="{parent}"/><child link="{child}"/>'
+        f"{_JOINT_LIMIT}</joint>"
+    )
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("", "not valid XML"),
+        (
+            '<robot name="r"><link name="a"/><link name="b"/><link name="c"/>'
+            + _urdf_joint("j1", "a", "b")
+            + _urdf_joint("j2", "b", "c")
+            + _urdf_joint("j3", "c", "a")
+            + "</robot>",
+            "cycle through link",
+        ),
+        ('<robot name="r"><link name="a"/>' + _urdf_joint("j", "a", "a") + "</robot>", "cycle through link"),
+        (
+            '<robot name="r"><link name="a"/><link name="b"/><link name="c"/>'
+            + _urdf_joint("j1", "a", "c")
+            + _urdf_joint("j2", "b", "c")
+            + "</robot>",
+            "child of two joints",
+        ),
+        (  # before: "could not convert string to float: 'x'", no file named
+            '<robot name="r"><link name="a"/><link name="b"/>'
+            + _urdf_joint("j", "a", "b", '<origin xyz="1 x 2"/>')
+            + "</robot>",
+            "not a valid URDF .*'x'",
+        ),
+    ],
+    ids=["empty_file", "cycle_of_three", "self_loop", "two_parents", "bad_number"],
+)
+def test_a_malformed_urdf_fails_with_one_error_naming_the_file(tmp_path, text, message):
+    from lerobot_lidea.geometry.robot_filter import RobotFilter
+
+    path = tmp_path / "hostile.urdf"
+    path.write_text(text)
+    before = digest(tmp_path)
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}: .*{message}"):
+        RobotFilter.from_urdf(path)
+    assert digest(tmp_path) == before
+
+
 # --- 8. every lidea-* command: one `error:` line naming the flag/file/field, exit code 2
 
 
@@ -430,9 +513,12 @@ BAD_INVOCATIONS = {  # prog -> (arguments, argv-style main, text the error line 
     "lidea-synthesize-pseudo": (["--stage=2", "--src=TMP", "--root=TMP/out"], True, "not a LeRobotDataset"),
     "lidea-calibrate-camera": (["--robot.type=flexiv_rizon4", "--method=nope"], False, "--method"),
     "lidea-report": (["--num_stages=0"], False, "--num_stages"),
+    "lidea-benchmark": (
+        ["--eval_episodes=0", "--output_dir=TMP/bench"],
+        True,
+        "--eval_episodes must be >= 1",
+    ),
 }
-# Commands maintained elsewhere (they may adopt lerobot_lidea.utils.cli later).
-NOT_COVERED_HERE = {"lidea-benchmark"}
 
 
 def _console_scripts() -> dict[str, str]:
@@ -443,7 +529,7 @@ def _console_scripts() -> dict[str, str]:
 def test_every_command_ends_a_user_error_with_one_error_line(tmp_path, lerobot_home, monkeypatch, capsys):
     import importlib
 
-    scripts = {k: v for k, v in _console_scripts().items() if k not in NOT_COVERED_HERE}
+    scripts = _console_scripts()
     assert scripts.keys() == BAD_INVOCATIONS.keys(), "a new lidea-* command needs a bad-input case here"
     monkeypatch.chdir(tmp_path)
     before = digest(tmp_path)
@@ -458,6 +544,43 @@ def test_every_command_ends_a_user_error_with_one_error_line(tmp_path, lerobot_h
         assert line.startswith((f"{prog}: error:", "error:")), line
         assert named.replace("TMP", str(tmp_path)) in line, line
         assert digest(tmp_path) == before, prog
+
+
+def test_validate_dataset_names_the_folder_or_metadata_file_that_is_not_a_dataset(
+    tmp_path, lerobot_home, monkeypatch, capsys
+):
+    from contract_fixtures import make_demo_dataset
+
+    from lerobot_lidea.dataset import validate
+
+    # Earlier in-process commands left logging.basicConfig handlers on streams pytest has closed since.
+    monkeypatch.setattr(logging.getLogger(), "handlers", [])
+    (tmp_path / "empty").mkdir()
+    good = tmp_path / "good"
+    make_demo_dataset(good, repo_id="local/good")
+    bad_info, bad_episodes = tmp_path / "bad_info", tmp_path / "bad_episodes"
+    shutil.copytree(good, bad_info)
+    (bad_info / "meta" / "info.json").write_text("{not json")
+    shutil.copytree(good, bad_episodes)
+    episodes = sorted((bad_episodes / "meta" / "episodes").rglob("*.parquet"))[0]
+    episodes.write_bytes(episodes.read_bytes()[:50])
+    before = digest(tmp_path)
+    for root, named in (
+        (tmp_path / "empty", f"--root={tmp_path / 'empty'}: not a LeRobotDataset (no meta/info.json)"),
+        (bad_info, f"unreadable metadata file {bad_info / 'meta' / 'info.json'}: JSONDecodeError"),
+        (bad_episodes, f"unreadable metadata file {episodes}: ArrowInvalid"),
+    ):
+        exit_ = run_cli(
+            validate.main,
+            "lidea-validate-dataset",
+            ["--repo_id=local/good", f"--root={root}"],
+            monkeypatch,
+            False,
+        )
+        assert exit_.code == USAGE_EXIT_CODE
+        line = error_line(capsys)
+        assert line.startswith("lidea-validate-dataset: error:") and named in line, line
+    assert digest(tmp_path) == before  # only read
 
 
 def test_debug_shows_the_traceback_and_the_console_script_exits_2(tmp_path, monkeypatch, capsys):

@@ -7,6 +7,7 @@ violation names the check, the key, the episode/frame and the expected vs found 
 there is any. See docs/data-contract.md for the contract itself.
 """
 
+import json
 import logging
 import sys
 from collections import Counter
@@ -309,6 +310,23 @@ def unreadable_data_files(root: Path) -> list[Violation]:
     return violations
 
 
+def unreadable_metadata_file(root: Path) -> str | None:
+    """``"<file>: <error>"`` for the first file under ``root/meta`` that does not parse (``*.json``,
+    ``**/*.parquet``), or None: names the file when the metadata cannot be loaded."""
+    meta = Path(root) / "meta"
+    for path in sorted(meta.glob("*.json")):
+        try:
+            json.loads(path.read_text())
+        except (OSError, ValueError) as error:
+            return f"{path}: {type(error).__name__}: {error}"
+    for path in sorted(meta.rglob("*.parquet")):
+        try:
+            pq.read_metadata(path)
+        except Exception as error:
+            return f"{path}: {type(error).__name__}: {error}"
+    return None
+
+
 def validate_dataset(
     repo_id: str,
     root: str | Path | None = None,
@@ -325,7 +343,9 @@ def validate_dataset(
     try:
         meta = LeRobotDatasetMetadata(repo_id, root=root)
     except Exception as error:  # the Hub fallback raises various errors offline
-        raise FileNotFoundError(f"cannot load dataset {repo_id!r} from root={root}: {error}") from error
+        unreadable = unreadable_metadata_file(Path(root)) if root is not None else None
+        reason = f"unreadable metadata file {unreadable}" if unreadable else str(error)
+        raise FileNotFoundError(f"cannot load dataset {repo_id!r} from root={root}: {reason}") from error
     stage = _dataset_kind(meta.features)
     violations = check_features(meta.features, _expected_features(meta.features, camera, stage))
     unreadable = unreadable_data_files(meta.root)

@@ -76,20 +76,26 @@ class RobotDescription:
         if not path.is_file():
             raise FileNotFoundError(f"URDF file not found: {path}")
         _check_urdf_tree(path)
-        urdf = yourdfpy.URDF.load(
-            str(path),
-            build_scene_graph=False,
-            build_collision_scene_graph=False,
-            load_meshes=False,
-            load_collision_meshes=False,
-        )
+        try:
+            urdf = yourdfpy.URDF.load(
+                str(path),
+                build_scene_graph=False,
+                build_collision_scene_graph=False,
+                load_meshes=False,
+                load_collision_meshes=False,
+            )
+        except (ValueError, TypeError, KeyError, IndexError, AttributeError) as error:  # e.g. xyz="1 x 2"
+            raise ValueError(f"{path}: not a valid URDF ({type(error).__name__}: {error})") from error
         for joint in urdf.robot.joints:
             if joint.type not in _URDF_JOINT_TYPES:
                 raise ValueError(
                     f"{path}: joint '{joint.name}' has type '{joint.type}'; "
                     f"supported: {sorted(_URDF_JOINT_TYPES)}"
                 )
-        chain = pk.build_chain_from_urdf(path.read_bytes()).to(dtype=torch.float64)
+        try:
+            chain = pk.build_chain_from_urdf(path.read_bytes()).to(dtype=torch.float64)
+        except (ValueError, TypeError, KeyError, IndexError, AttributeError) as error:
+            raise ValueError(f"{path}: not a valid URDF chain ({type(error).__name__}: {error})") from error
 
         joint_names = tuple(urdf.actuated_joint_names)
         limits = np.array([_urdf_limits(urdf.joint_map[name]) for name in joint_names], dtype=np.float64)
