@@ -197,3 +197,56 @@ def test_fitted_pads_land_on_the_fingertips_of_hands_with_offset_knuckles(tip_di
     # the approach stays orthogonal to the closing axis and close to the knuckles' direction
     np.testing.assert_allclose(T_fit[:3, :3] @ T_fit[:3, :3].T, np.eye(3), atol=1e-12)
     assert np.degrees(np.arccos(T_fit[:3, 2] @ T[:3, 2])) < 30
+
+
+def test_sequence_smoothing_applies_to_hands_with_offset_knuckles():
+    """The fingertip fit (closing axis on the tip line) keeps the temporal smoothing: on a moving, closing
+    MANO-like hand (knuckles offset by half the tip distance) noise is smoothed out, and on the noise-free
+    sequence the smoothed pads stay within 5 mm of the fingertips."""
+    rng = np.random.default_rng(7)
+    num_frames = 80
+    t = np.linspace(0, 1, num_frames)
+    rotations = Rotation.from_rotvec(np.outer(t, [0.4, -0.8, 0.3])) * Rotation.from_euler(
+        "x", 180, degrees=True
+    )
+    poses = np.tile(np.eye(4), (num_frames, 1, 1))
+    poses[:, :3, :3] = rotations.as_matrix()
+    poses[:, :3, 3] = np.stack([0.5 + 0.1 * t, 0.05 * np.sin(3 * t), 0.3 - 0.05 * t], 1)
+    tip_distances = 0.08 - 0.05 * t  # through the tip-line blend (6 cm -> 3 cm)
+    clean = np.stack(
+        [_mano_like_hand(p, d, knuckle_offset=d / 2) for p, d in zip(poses, tip_distances, strict=True)]
+    )
+    noisy = clean + rng.normal(0.0, 0.003, clean.shape)
+    template = GripperTemplate()
+
+    def pad_errors(T, openings):
+        pads = np.stack(
+            [template.pad_centers(s) @ R[:3, :3].T + R[:3, 3] for R, s in zip(T, openings, strict=True)]
+        )
+        return np.linalg.norm(pads - clean[:, [8, 4]], axis=2).max(axis=1)
+
+    smooth_clean_T, smooth_clean_s = fit_gripper_to_hand_sequence(clean, smoothing=2.0)
+    assert pad_errors(smooth_clean_T, smooth_clean_s).max() < 0.005
+    ref_T, ref_s = fit_gripper_to_hand_sequence(clean, smoothing=0)  # the per-frame fingertip fit
+
+    def errors(T, s):  # RMS position / angle / opening error against the noise-free per-frame fit
+        position = np.linalg.norm(T[:, :3, 3] - ref_T[:, :3, 3], axis=1)
+        angle = (
+            Rotation.from_matrix(T[:, :3, :3]).inv() * Rotation.from_matrix(ref_T[:, :3, :3])
+        ).magnitude()
+        return [np.sqrt((e**2).mean()) for e in (position, angle, s - ref_s)]
+
+    def jitter(T, s):  # RMS second differences of position, rotation steps and opening
+        steps = Rotation.from_matrix(T[1:, :3, :3]) * Rotation.from_matrix(T[:-1, :3, :3]).inv()
+        return [
+            np.sqrt((np.diff(x, 2, axis=0) ** 2).sum(-1).mean())
+            for x in (T[:, :3, 3], steps.as_rotvec(), s[:, None])
+        ]
+
+    raw_T, raw_s = fit_gripper_to_hand_sequence(noisy, smoothing=0)
+    smooth_T, smooth_s = fit_gripper_to_hand_sequence(noisy, smoothing=2.0)
+    for raw, smooth in zip(errors(raw_T, raw_s), errors(smooth_T, smooth_s), strict=True):
+        assert smooth < 0.6 * raw
+    for raw, smooth in zip(jitter(raw_T, raw_s), jitter(smooth_T, smooth_s), strict=True):
+        assert smooth < 0.2 * raw
+    assert np.median(pad_errors(smooth_T, smooth_s)) < np.median(pad_errors(raw_T, raw_s))

@@ -85,31 +85,72 @@ def run_cli(main, prog: str, args: list[str], monkeypatch, argv_style: bool):
 # --- 1. work folders: never adopt or delete a folder the job did not create
 
 
-def test_work_folders_the_job_did_not_create_are_refused_and_untouched(tmp_path, lerobot_home, capsys):
+def _convert_into(tmp_path: Path, root: Path) -> SystemExit:
     write_human_rgbd(tmp_path / "src", num_frames=3, width=48, height=32)
-    root = tmp_path / "out"
-    planted = plant_user_folder(Path(f"{root}.shards"))
-    exit_ = run_cli(
-        convert_cli.main,
-        "lidea-convert",
-        ["human-rgbd", f"--src={tmp_path / 'src'}", f"--root={root}", *RGBD_SIZE],
-        None,
-        True,
+    args = ["human-rgbd", f"--src={tmp_path / 'src'}", f"--root={root}", *RGBD_SIZE]
+    return run_cli(convert_cli.main, "lidea-convert", args, None, True)
+
+
+def _synthesize_into(tmp_path: Path, root: Path) -> SystemExit:
+    from contract_fixtures import make_demo_dataset
+
+    make_demo_dataset(tmp_path / "demos", repo_id="local/demos", frames_per_episode=1)
+    args = [
+        "--stage=2",
+        f"--src={tmp_path / 'demos'}",
+        "--src_repo_id=local/demos",
+        f"--root={root}",
+        *RGBD_SIZE,
+    ]
+    return run_cli(cli_synthesize.main, "lidea-synthesize-pseudo", args, None, True)
+
+
+def _sim_main(main, cfg) -> SystemExit:
+    with pytest.raises(SystemExit) as exit_info:
+        main(cfg)
+    return exit_info.value
+
+
+def _sim_demos_into(tmp_path: Path, root: Path) -> SystemExit:
+    cfg = cli_demos.SimDemosConfig(num_episodes=1, root=str(root), repo_id="local/demos", **SIM_TINY)
+    return _sim_main(cli_demos.main, cfg)
+
+
+def _sim_pairs_into(tmp_path: Path, root: Path) -> SystemExit:
+    cfg = cli_pairs.SimPairsConfig(
+        num_frames=1,
+        frames_per_sequence=1,
+        image_width=SIM_TINY["image_width"],
+        image_height=SIM_TINY["image_height"],
+        root=str(root),
+        repo_id="local/pairs",
     )
+    return _sim_main(cli_pairs.main, cfg)
+
+
+@pytest.mark.parametrize(
+    "prog, run_into",
+    [
+        ("lidea-convert", _convert_into),
+        ("lidea-synthesize-pseudo", _synthesize_into),
+        ("lidea-sim-demos", _sim_demos_into),
+        ("lidea-sim-pairs", _sim_pairs_into),
+    ],
+    ids=["convert", "synthesize-pseudo", "sim-demos", "sim-pairs"],
+)
+def test_work_folders_the_job_did_not_create_are_refused_and_untouched(
+    tmp_path, lerobot_home, capsys, prog, run_into
+):
+    root = tmp_path / "out"
+    shards = Path(f"{root}.shards")
+    planted = plant_user_folder(shards)
+    exit_ = run_into(tmp_path, root)
     assert exit_.code == USAGE_EXIT_CODE
     line = error_line(capsys)
-    assert line.startswith("lidea-convert: error:") and f"{root}.shards" in line and MARKER_FILE in line
-    assert digest(Path(f"{root}.shards")) == planted and not root.exists()
-
-    sim_root = tmp_path / "demos"
-    planted = plant_user_folder(Path(f"{sim_root}.shards"))
-    cfg = cli_demos.SimDemosConfig(num_episodes=1, root=str(sim_root), repo_id="local/demos", **SIM_TINY)
-    with pytest.raises(SystemExit) as exit_info:
-        cli_demos.main(cfg)
-    assert exit_info.value.code == USAGE_EXIT_CODE
-    line = error_line(capsys)
-    assert line.startswith("lidea-sim-demos: error:") and f"{sim_root}.shards" in line and "untouched" in line
-    assert digest(Path(f"{sim_root}.shards")) == planted and not sim_root.exists()
+    assert line.startswith(f"{prog}: error:") and f"{shards} exists" in line, line
+    assert MARKER_FILE in line and "untouched" in line, line
+    assert digest(shards) == planted and not root.exists()
+    assert not list(tmp_path.glob(".out.shards.*"))  # no staging folder of the claim left behind
 
 
 # --- 2. a finished output of another command is refused, not reported as done
@@ -546,7 +587,7 @@ def test_every_command_ends_a_user_error_with_one_error_line(tmp_path, lerobot_h
         assert digest(tmp_path) == before, prog
 
 
-def test_validate_dataset_names_the_folder_or_metadata_file_that_is_not_a_dataset(
+def test_validate_dataset_reports_corrupt_metadata_files_and_refuses_a_folder_that_is_not_a_dataset(
     tmp_path, lerobot_home, monkeypatch, capsys
 ):
     from contract_fixtures import make_demo_dataset
@@ -557,29 +598,45 @@ def test_validate_dataset_names_the_folder_or_metadata_file_that_is_not_a_datase
     monkeypatch.setattr(logging.getLogger(), "handlers", [])
     (tmp_path / "empty").mkdir()
     good = tmp_path / "good"
-    make_demo_dataset(good, repo_id="local/good")
-    bad_info, bad_episodes = tmp_path / "bad_info", tmp_path / "bad_episodes"
+    make_demo_dataset(good, repo_id="local/good", frames_per_episode=1)
+    bad_info, bad_episodes, bad_shape = (
+        tmp_path / "bad_info",
+        tmp_path / "bad_episodes",
+        tmp_path / "bad_shape",
+    )
     shutil.copytree(good, bad_info)
     (bad_info / "meta" / "info.json").write_text("{not json")
     shutil.copytree(good, bad_episodes)
     episodes = sorted((bad_episodes / "meta" / "episodes").rglob("*.parquet"))[0]
     episodes.write_bytes(episodes.read_bytes()[:50])
+    shutil.copytree(good, bad_shape)
+    (bad_shape / "meta" / "info.json").write_text("[]")  # JSON, but not a LeRobotDataset's info
     before = digest(tmp_path)
-    for root, named in (
-        (tmp_path / "empty", f"--root={tmp_path / 'empty'}: not a LeRobotDataset (no meta/info.json)"),
-        (bad_info, f"unreadable metadata file {bad_info / 'meta' / 'info.json'}: JSONDecodeError"),
-        (bad_episodes, f"unreadable metadata file {episodes}: ArrowInvalid"),
+
+    def validate_cli(root: Path) -> int:
+        args = ["--repo_id=local/good", f"--root={root}", "--check_images=false"]
+        return run_cli(validate.main, "lidea-validate-dataset", args, monkeypatch, False).code
+
+    # A folder that is not a dataset is the user's mistake: one error line, exit code 2.
+    assert validate_cli(tmp_path / "empty") == USAGE_EXIT_CODE
+    line = error_line(capsys)
+    assert line.startswith("lidea-validate-dataset: error:"), line
+    assert line.endswith(f"--root={tmp_path / 'empty'}: not a LeRobotDataset (no meta/info.json)"), line
+    # A dataset with a corrupt metadata file is an invalid dataset: a violation naming the file, exit code 1.
+    for root, reported in (
+        (bad_info, "[file readable] meta/info.json: expected a readable JSON file, found JSONDecodeError: "),
+        (
+            bad_episodes,
+            f"[file readable] {episodes.relative_to(bad_episodes)}: expected a readable parquet file, "
+            "found ArrowInvalid: ",
+        ),
+        (bad_shape, "[metadata loadable] meta: expected loadable dataset metadata, found "),
     ):
-        exit_ = run_cli(
-            validate.main,
-            "lidea-validate-dataset",
-            ["--repo_id=local/good", f"--root={root}"],
-            monkeypatch,
-            False,
-        )
-        assert exit_.code == USAGE_EXIT_CODE
-        line = error_line(capsys)
-        assert line.startswith("lidea-validate-dataset: error:") and named in line, line
+        assert validate_cli(root) == 1, root
+        out, err = capsys.readouterr()
+        assert "Traceback" not in err and "error:" not in err, err
+        assert out.startswith("1 contract violation(s):") and reported in out, out
+    assert validate_cli(good) == 0 and capsys.readouterr().out.startswith("OK")
     assert digest(tmp_path) == before  # only read
 
 

@@ -310,21 +310,24 @@ def unreadable_data_files(root: Path) -> list[Violation]:
     return violations
 
 
-def unreadable_metadata_file(root: Path) -> str | None:
-    """``"<file>: <error>"`` for the first file under ``root/meta`` that does not parse (``*.json``,
-    ``**/*.parquet``), or None: names the file when the metadata cannot be loaded."""
-    meta = Path(root) / "meta"
+def unreadable_metadata_files(root: Path) -> list[Violation]:
+    """One violation per file under ``root/meta`` that does not parse (``*.json``, ``**/*.parquet``)."""
+    meta, violations = Path(root) / "meta", []
     for path in sorted(meta.glob("*.json")):
         try:
             json.loads(path.read_text())
         except (OSError, ValueError) as error:
-            return f"{path}: {type(error).__name__}: {error}"
+            found = f"{type(error).__name__}: {error}"
+            name = str(path.relative_to(root))
+            violations.append(Violation("file readable", name, None, None, "a readable JSON file", found))
     for path in sorted(meta.rglob("*.parquet")):
         try:
             pq.read_metadata(path)
         except Exception as error:
-            return f"{path}: {type(error).__name__}: {error}"
-    return None
+            found = f"{type(error).__name__}: {error}"
+            name = str(path.relative_to(root))
+            violations.append(Violation("file readable", name, None, None, "a readable parquet file", found))
+    return violations
 
 
 def validate_dataset(
@@ -334,18 +337,24 @@ def validate_dataset(
     check_images: bool = True,
     image_stride: int = 1,
 ) -> list[Violation]:
-    """All contract violations of a local dataset (empty list = valid)."""
+    """All contract violations of a local dataset (empty list = valid).
+
+    An unreadable or corrupt metadata file is a violation naming the file (the other checks are skipped); a
+    ``root`` that does not exist or has no ``meta/info.json`` raises FileNotFoundError (a usage error)."""
     if root is not None and not (Path(root) / "meta" / "info.json").is_file():
         problem = (
             "no such directory" if not Path(root).exists() else "not a LeRobotDataset (no meta/info.json)"
         )
         raise FileNotFoundError(f"--root={root}: {problem}")
+    if root is not None and (unreadable := unreadable_metadata_files(Path(root))):
+        return unreadable  # every other check needs the metadata
     try:
         meta = LeRobotDatasetMetadata(repo_id, root=root)
-    except Exception as error:  # the Hub fallback raises various errors offline
-        unreadable = unreadable_metadata_file(Path(root)) if root is not None else None
-        reason = f"unreadable metadata file {unreadable}" if unreadable else str(error)
-        raise FileNotFoundError(f"cannot load dataset {repo_id!r} from root={root}: {reason}") from error
+    except Exception as error:
+        if root is None:  # no local dataset: the Hub fallback raises various errors offline
+            raise FileNotFoundError(f"cannot load dataset {repo_id!r}: {error}") from error
+        found = f"{type(error).__name__}: {error}"
+        return [Violation("metadata loadable", "meta", None, None, "loadable dataset metadata", found)]
     stage = _dataset_kind(meta.features)
     violations = check_features(meta.features, _expected_features(meta.features, camera, stage))
     unreadable = unreadable_data_files(meta.root)
