@@ -297,10 +297,10 @@ def check_image_frames(dataset: LeRobotDataset, camera: str, stride: int) -> lis
     return violations
 
 
-def unreadable_data_files(root: Path) -> list[Violation]:
-    """One violation per parquet file under ``root/data`` whose footer pyarrow cannot read."""
+def _unreadable_parquet_files(root: Path, folder: Path) -> list[Violation]:
+    """One violation per parquet file under ``folder`` whose footer pyarrow cannot read."""
     violations = []
-    for path in sorted((Path(root) / "data").rglob("*.parquet")):
+    for path in sorted(folder.rglob("*.parquet")):
         try:
             pq.read_metadata(path)
         except Exception as error:
@@ -308,6 +308,11 @@ def unreadable_data_files(root: Path) -> list[Violation]:
             name = str(path.relative_to(root))
             violations.append(Violation("file readable", name, None, None, "a readable parquet file", found))
     return violations
+
+
+def unreadable_data_files(root: Path) -> list[Violation]:
+    """One violation per parquet file under ``root/data`` whose footer pyarrow cannot read."""
+    return _unreadable_parquet_files(Path(root), Path(root) / "data")
 
 
 def unreadable_metadata_files(root: Path) -> list[Violation]:
@@ -320,14 +325,7 @@ def unreadable_metadata_files(root: Path) -> list[Violation]:
             found = f"{type(error).__name__}: {error}"
             name = str(path.relative_to(root))
             violations.append(Violation("file readable", name, None, None, "a readable JSON file", found))
-    for path in sorted(meta.rglob("*.parquet")):
-        try:
-            pq.read_metadata(path)
-        except Exception as error:
-            found = f"{type(error).__name__}: {error}"
-            name = str(path.relative_to(root))
-            violations.append(Violation("file readable", name, None, None, "a readable parquet file", found))
-    return violations
+    return violations + _unreadable_parquet_files(Path(root), meta)
 
 
 def validate_dataset(
