@@ -131,16 +131,22 @@ def test_fit_bad_keypoints_are_errors():
         fit_gripper_to_hand(keypoints)
 
 
+def _turning_tcp_poses(t: np.ndarray, drift: float) -> np.ndarray:
+    """(len(t), 4, 4) top-down TCP poses that turn steadily and drift by ``drift`` (m) along x over ``t``."""
+    rotations = Rotation.from_rotvec(np.outer(t, [0.4, -0.8, 0.3])) * Rotation.from_euler(
+        "x", 180, degrees=True
+    )
+    poses = np.tile(np.eye(4), (len(t), 1, 1))
+    poses[:, :3, :3] = rotations.as_matrix()
+    poses[:, :3, 3] = np.stack([0.5 + drift * t, drift / 2 * np.sin(3 * t), 0.3 - drift / 2 * t], 1)
+    return poses
+
+
 def test_sequence_smoothing_reduces_jitter_and_carries_missing_frames_forward():
     rng = np.random.default_rng(5)
     num_frames = 60
     t = np.linspace(0, 1, num_frames)
-    rotations = Rotation.from_rotvec(np.outer(t, [0.4, -0.8, 0.3])) * Rotation.from_euler(
-        "x", 180, degrees=True
-    )
-    poses = np.tile(np.eye(4), (num_frames, 1, 1))
-    poses[:, :3, :3] = rotations.as_matrix()
-    poses[:, :3, 3] = np.stack([0.5 + 0.2 * t, 0.1 * np.sin(3 * t), 0.3 - 0.1 * t], 1)
+    poses = _turning_tcp_poses(t, drift=0.2)
     openings = 0.06 - 0.04 * t
     keypoints = np.stack(
         [_synthetic_hand(p, s, rng, noise=0.003) for p, s in zip(poses, openings, strict=True)]
@@ -151,7 +157,9 @@ def test_sequence_smoothing_reduces_jitter_and_carries_missing_frames_forward():
 
     def errors(T, s):
         position = np.linalg.norm(T[:, :3, 3] - poses[:, :3, 3], axis=1)
-        angle = (Rotation.from_matrix(T[:, :3, :3]).inv() * rotations).magnitude()
+        angle = (
+            Rotation.from_matrix(T[:, :3, :3]).inv() * Rotation.from_matrix(poses[:, :3, :3])
+        ).magnitude()
         return (
             np.sqrt((position**2).mean()),
             np.sqrt((angle**2).mean()),
@@ -206,12 +214,7 @@ def test_sequence_smoothing_applies_to_hands_with_offset_knuckles():
     rng = np.random.default_rng(7)
     num_frames = 80
     t = np.linspace(0, 1, num_frames)
-    rotations = Rotation.from_rotvec(np.outer(t, [0.4, -0.8, 0.3])) * Rotation.from_euler(
-        "x", 180, degrees=True
-    )
-    poses = np.tile(np.eye(4), (num_frames, 1, 1))
-    poses[:, :3, :3] = rotations.as_matrix()
-    poses[:, :3, 3] = np.stack([0.5 + 0.1 * t, 0.05 * np.sin(3 * t), 0.3 - 0.05 * t], 1)
+    poses = _turning_tcp_poses(t, drift=0.1)
     tip_distances = 0.08 - 0.05 * t  # through the tip-line blend (6 cm -> 3 cm)
     clean = np.stack(
         [_mano_like_hand(p, d, knuckle_offset=d / 2) for p, d in zip(poses, tip_distances, strict=True)]
