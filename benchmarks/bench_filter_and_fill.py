@@ -49,9 +49,9 @@ from lerobot_lidea.geometry import (  # noqa: E402
     workspace_mask,
 )
 from lerobot_lidea.geometry.fill import robot_joint_vector  # noqa: E402
+from lerobot_lidea.geometry.robot_model import default_urdf_path  # noqa: E402
 from lerobot_lidea.geometry.voxel import DepthVoxels, depth_to_voxels  # noqa: E402
 from lerobot_lidea.sim.camera import D415Config  # noqa: E402
-from lerobot_lidea.sim.robot import DEFAULT_URDF  # noqa: E402
 from lerobot_lidea.sim.scene import SimConfig, TabletopSim  # noqa: E402
 from lerobot_lidea.sim.tasks import make_task  # noqa: E402
 
@@ -189,7 +189,7 @@ class Open3DBaseline:
 
     def __init__(self, template: GripperTemplate):
         self.urdf = yourdfpy.URDF.load(
-            str(DEFAULT_URDF), build_collision_scene_graph=True, load_collision_meshes=True
+            str(default_urdf_path()), build_collision_scene_graph=True, load_collision_meshes=True
         )
         self.template = template
         self.box = o3d.geometry.AxisAlignedBoundingBox(PARAMS.workspace_min, PARAMS.workspace_max)
@@ -244,7 +244,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()
-    robot_filter = RobotFilter.from_urdf(DEFAULT_URDF, margin=MARGIN)
+    robot_filter = RobotFilter.from_urdf(default_urdf_path(), margin=MARGIN)
     template = GripperTemplate(spacing=PARAMS.voxel_size)
     baseline = Open3DBaseline(template)
     print("| frame | path | ms per frame (median) | x floor (median) |")

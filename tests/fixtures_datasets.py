@@ -557,9 +557,9 @@ def write_flexiv_recording(root: Path, num_frames: int = 4, width: int = 64, hei
     """One episode with the Flexiv robot's raw features: 42-D state, joint-mode action (joints + width)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from lerobot_lidea.geometry.robot_model import robot_model
     from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
     from lerobot_lidea.robot.features import JOINT_ACTION_NAMES, RAW_STATE_NAMES
-    from lerobot_lidea.robot.kinematics import TcpForwardKinematics
 
     hwc = ["height", "width", "channels"]
     features = {
@@ -576,7 +576,7 @@ def write_flexiv_recording(root: Path, num_frames: int = 4, width: int = 64, hei
     dataset = LeRobotDataset.create(
         RECORDING_REPO, 10, features, root=root, robot_type="flexiv_rizon4", use_videos=False
     )
-    kinematics = TcpForwardKinematics()
+    kinematics = robot_model()
     home = np.deg2rad([0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0])
     joints = [home + 0.03 * t for t in range(num_frames + 1)]
     widths = np.linspace(0.08, 0.02, num_frames + 1)

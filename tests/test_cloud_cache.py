@@ -1,5 +1,6 @@
 """Hybrid-cloud cache: cached = live pre-processed batches, keys and invalidation, resume, CLI errors."""
 
+import ast
 import dataclasses
 import json
 import shutil
@@ -18,6 +19,7 @@ from lerobot.utils.constants import ACTION
 
 import lerobot_policy_lidea  # noqa: F401  (registers the plugin)
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.policy import cloud_cache_cli
 from lerobot_lidea.policy.configuration_lidea import LideaConfig
 from lerobot_lidea.policy.processor_lidea import make_filter_and_fill_step
 from lerobot_lidea.processors import cloud_cache, filter_and_fill
@@ -195,7 +197,7 @@ def test_interrupted_build_resumes_to_the_same_cache_and_never_looks_finished(
 def test_cli_builds_from_a_train_config_with_workers_and_names_bad_flags(root, cache_dir, tmp_path, capsys):
     out = tmp_path / "cli"
     args = [f"--dataset.repo_id={REPO_ID}", f"--dataset.root={root}", f"--output_dir={out}"]
-    cloud_cache.main([*args, f"--train_config={TINY_PRESET}", *FLAGS, "--num_workers=1"])
+    cloud_cache_cli.main([*args, f"--train_config={TINY_PRESET}", *FLAGS, "--num_workers=1"])
     assert json.loads((out / META_FILE).read_text()) == json.loads((cache_dir / META_FILE).read_text())
     np.testing.assert_array_equal(np.load(out / "points.npy"), np.load(cache_dir / "points.npy"))
     bad = [
@@ -207,6 +209,16 @@ def test_cli_builds_from_a_train_config_with_workers_and_names_bad_flags(root, c
     ]
     for argv, message in bad:
         with pytest.raises(CommandExit, match=message):
-            cloud_cache.main(argv)
+            cloud_cache_cli.main(argv)
     errors = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
-    assert len(errors) == len(bad) and all(line.startswith(f"{cloud_cache.PROG}: error: ") for line in errors)
+    prefix = f"{cloud_cache_cli.PROG}: error: "
+    assert len(errors) == len(bad) and all(line.startswith(prefix) for line in errors)
+
+
+def test_the_processors_layer_imports_nothing_above_it():
+    """``processors/`` (layer 1) sits below ``policy/``; the cache CLI is ``policy/cloud_cache_cli.py``."""
+    allowed = {"dataset", "geometry", "vision", "utils", "processors"}
+    for path in Path(cloud_cache.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("lerobot_lidea."):
+                assert node.module.split(".")[1] in allowed, f"{path.name} imports {node.module}"

@@ -16,8 +16,8 @@ from fixtures_datasets import (
 from lerobot_lidea.convert.cli import convert, main
 from lerobot_lidea.convert.sources.human_rgbd import HumanRGBDConfig
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.geometry.robot_model import robot_model
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
-from lerobot_lidea.robot.kinematics import TcpForwardKinematics
 
 REPO = "local/test"
 
@@ -70,7 +70,7 @@ def test_flexiv_recording_post_processing(tmp_path):
     )
     assert_contract_valid(root, REPO)
     [episode] = read_episodes(root, REPO)
-    kinematics = TcpForwardKinematics()
+    kinematics = robot_model()
     joints, widths = recording["joints"], recording["widths"]
     expected_state = [pose_to_tcp_vector(kinematics.tcp_pose(joints[t]), widths[t]) for t in range(4)]
     expected_action = [

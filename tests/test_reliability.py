@@ -28,14 +28,14 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_lidea.convert import cli as convert_cli
 from lerobot_lidea.convert import cli_synthesize
-from lerobot_lidea.dataset import contract
+from lerobot_lidea.dataset import contract, sharded_writer
 from lerobot_lidea.geometry import FilterAndFillParams, depth_to_points, filter_and_fill, fit_gripper_to_hand
 from lerobot_lidea.geometry.hand_fit import fit_gripper_to_hand_sequence
 from lerobot_lidea.processors import FilterAndFillProcessorStep
 from lerobot_lidea.robot import cli_calibrate
 from lerobot_lidea.sim import cli_demos, cli_pairs, recording
 from lerobot_lidea.utils.cli import USAGE_EXIT_CODE
-from lerobot_lidea.utils.workdir import MARKER_FILE
+from lerobot_lidea.utils.workdir import MARKER_FILE, claim_work_dir
 
 REPO = "local/test"
 RGBD_SIZE = ["--image_height=32", "--image_width=48", f"--repo_id={REPO}"]
@@ -346,7 +346,7 @@ def test_calibration_validates_k_and_keeps_the_files_other_keys(tmp_path, monkey
     assert set(stored["cameras"]) == {"side", "front"} and stored["cameras"]["front"]["K"][0] == 600
 
 
-# --- 6. sim resume: the results file is the commit point; a kill after the rename never wedges a rerun
+# --- 6. sim resume: the chunk's rename is the commit point; a killed run's leftover never wedges a rerun
 
 
 def _sim_config(root: Path) -> cli_demos.SimDemosConfig:
@@ -355,13 +355,15 @@ def _sim_config(root: Path) -> cli_demos.SimDemosConfig:
     )
 
 
-def test_sim_resume_after_a_kill_between_rename_and_results_file(tmp_path, lerobot_home):
+def test_sim_resume_after_a_kill_before_the_rename(tmp_path, lerobot_home):
     # Reference: started on the work folder of a run killed before it committed any shard, with another job
     # (e.g. a bad argument, corrected since): it is taken over, not refused.
     reference = tmp_path / "reference"
     stale = Path(f"{reference}.shards")
-    recording._claim(stale, json.dumps({"image_width": 0}))
-    (stale / ".shard-00000.tmp").mkdir()
+    claim_work_dir(stale, recording.WORK_DIR_OWNER)
+    plan = {"job": "demos", "fingerprint": json.dumps({"image_width": 0}), "episodes": ["0", "1"]}
+    (stale / sharded_writer.PLAN_FILE).write_text(json.dumps(plan))
+    (stale / "chunk-00000000.tmp").mkdir()
     cli_demos.main(_sim_config(reference))
     assert not stale.exists()
 
@@ -369,11 +371,14 @@ def test_sim_resume_after_a_kill_between_rename_and_results_file(tmp_path, lerob
     neighbour = plant_user_folder(tmp_path / f".{root.name}.tmp")  # the old merge folder's name: not ours
     cfg = _sim_config(root)
     shards_dir = Path(f"{root}.shards")
-    recording._claim(shards_dir, json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str))
-    shard = recording.plan_shards(2, 1)[0]
-    # A kill right after `.shard-00000.tmp` was renamed to `shard-00000`, before `shard-00000.json`.
-    cli_demos.write_demo_shard(cfg, shard, f"{cfg.repo_id}_{shard.name}", shards_dir / shard.name)
-    assert (shards_dir / shard.name).is_dir() and not (shards_dir / f"{shard.name}.json").exists()
+    claim_work_dir(shards_dir, recording.WORK_DIR_OWNER)
+    fingerprint = json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str)
+    plan = {"job": "demos", "fingerprint": fingerprint, "episodes": ["0", "1"]}
+    (shards_dir / sharded_writer.PLAN_FILE).write_text(json.dumps(plan))
+    # A kill right after shard 0's dataset was finalized in `chunk-00000000.tmp`, before its rename.
+    leftover = shards_dir / "chunk-00000000.tmp"
+    cli_demos.write_demo_shard(cfg, [0], leftover)
+    assert leftover.is_dir() and not sharded_writer.chunk_dir(shards_dir, 0).exists()
     cli_demos.main(cfg)
     assert not shards_dir.exists() and digest(tmp_path / f".{root.name}.tmp") == neighbour
     resumed, single = (

@@ -6,14 +6,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from lerobot_lidea.geometry.robot_model import robot_model
 from lerobot_lidea.geometry.rotations import matrix_to_rot6d
 from lerobot_lidea.robot.errors import UnsafeActionError
-from lerobot_lidea.robot.kinematics import TcpForwardKinematics
 from lerobot_lidea.robot.safety import ActionSafetyFilter, StepLimits, WorkspaceBox, rotation_angle
 
 BOX = WorkspaceBox((0.35, -0.40, 0.02), (0.80, 0.30, 0.45))
 STEP = StepLimits(translation_m=0.03, rotation_rad=0.15, opening_m=0.03, joint_rad=0.1)
-FK = TcpForwardKinematics()
+FK = robot_model()
 HOME_Q = np.deg2rad([0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0])
 TCP_DOWN = np.diag([1.0, -1.0, -1.0])
 

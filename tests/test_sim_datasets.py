@@ -1,13 +1,14 @@
 """lidea-sim-demos / lidea-sim-pairs write contract-valid LeRobotDatasets; sharding is deterministic."""
 
+import json
+
 import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_lidea.dataset import contract
+from lerobot_lidea.dataset import contract, sharded_writer
 from lerobot_lidea.dataset.validate import validate_dataset
 from lerobot_lidea.sim import cli_demos, cli_pairs, recording
-from lerobot_lidea.sim.recording import plan_shards, write_sharded_dataset
 from lerobot_lidea.utils.workdir import claim_work_dir
 
 TINY = dict(image_width=64, image_height=48, keep_failed=True)
@@ -72,9 +73,12 @@ def test_existing_output_or_a_different_job_is_refused(tmp_path, lerobot_home):
     with pytest.raises(SystemExit, match="already exists"):  # the command's one-line error, exit code 2
         _demos(tmp_path, "done")
     # The work folder of another job, with a finished (committed) shard.
-    claim_work_dir(tmp_path / "other.shards", recording.WORK_DIR_OWNER)
-    (tmp_path / "other.shards" / "job.json").write_text("{}")
-    (tmp_path / "other.shards" / "shard-00000.json").write_text("[]")
+    other = tmp_path / "other.shards"
+    claim_work_dir(other, recording.WORK_DIR_OWNER)
+    plan = {"job": "demos", "fingerprint": "{}", "episodes": ["0"]}
+    (other / sharded_writer.PLAN_FILE).write_text(json.dumps(plan))
+    sharded_writer.chunk_dir(other, 0).mkdir()
+    (sharded_writer.chunk_dir(other, 0) / sharded_writer.CHUNK_MANIFEST).write_text("[]")
     with pytest.raises(SystemExit, match="different job"):
         _demos(tmp_path, "other")
 
@@ -82,9 +86,9 @@ def test_existing_output_or_a_different_job_is_refused(tmp_path, lerobot_home):
 def test_resume_skips_finished_shards(tmp_path, lerobot_home):
     calls = []
 
-    def writer(job, shard, repo_id, root):
-        calls.append(shard.index)
-        return cli_demos.write_demo_shard(job, shard, repo_id, root)
+    def writer(cfg, episode_indices, root):
+        calls.append(list(episode_indices))
+        return cli_demos.write_demo_shard(cfg, episode_indices, root)
 
     cfg = cli_demos.SimDemosConfig(
         num_episodes=2,
@@ -94,13 +98,12 @@ def test_resume_skips_finished_shards(tmp_path, lerobot_home):
         root=str(tmp_path / "r"),
         **TINY,
     )
-    shards = plan_shards(cfg.num_episodes, cfg.episodes_per_shard)
-    shards_dir = tmp_path / "r.shards"
-    claim_work_dir(shards_dir, recording.WORK_DIR_OWNER)
-    recording._run_shard((writer, cfg, shards[0], cfg.repo_id, shards_dir))  # an interrupted earlier run
+    job = recording.SimJob(cfg, cfg.num_episodes, cfg.episodes_per_shard, writer, "demos")
+    # An interrupted earlier run: shard 0 finished, not merged.
+    sharded_writer.write_sharded(job, tmp_path / "r", shard_index=0, num_shards=2)
     calls.clear()
-    results = write_sharded_dataset(writer, cfg, cfg.repo_id, tmp_path / "r", shards)
-    assert calls == [1] and len(results) == 2
+    results = recording.write_sim_dataset(job, tmp_path / "r")
+    assert calls == [[1]] and len(results) == 2
     assert LeRobotDataset("local/r", root=tmp_path / "r").num_episodes == 2
 
 

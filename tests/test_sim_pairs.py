@@ -40,7 +40,7 @@ def test_pseudo_robot_gripper_lands_on_the_fingertips(human_sim_at_grasp):
     assert pair.real_like_robot.shape == pair.second.shape
     assert np.abs(pair.real_like_robot.astype(float) - pair.second.astype(float)).mean() > 5.0
     np.testing.assert_array_equal(render_stage1_pair(sim).second, pair.second)
-    assert pair.pseudo_robot.ik_residual < 1e-3
+    assert pair.pseudo_robot.ik_position_error_m < 1e-3 and pair.pseudo_robot.ik_rotation_error_rad < 5e-3
     with pseudo_robot(sim, pair.pseudo_robot.T_base_tcp, pair.pseudo_robot.opening) as posed:
         tcp = sim.tcp_pose()
         left = sim.data.xpos[sim.model.body("robot/left_finger").id]

@@ -35,8 +35,8 @@ from lerobot_lidea.geometry import (
     RobotFilter,
     filter_and_fill,
 )
+from lerobot_lidea.geometry.robot_model import default_urdf_path
 from lerobot_lidea.sim.camera import D415Config
-from lerobot_lidea.sim.robot import DEFAULT_URDF
 from lerobot_lidea.sim.scene import SimConfig, TabletopSim
 from lerobot_lidea.sim.tasks import make_task
 from lerobot_lidea.utils.cli import command
@@ -121,7 +121,7 @@ def align_frames(frames: list[DemoFrame], cfg: DemoConfig) -> list[tuple[HybridC
     raw_params = FilterAndFillParams(
         voxel_size=cfg.voxel_size, filter_robot=False, filter_human=False, fill=False
     )
-    robot_filter = RobotFilter.from_urdf(DEFAULT_URDF, margin=cfg.robot_margin)
+    robot_filter = RobotFilter.from_urdf(default_urdf_path(), margin=cfg.robot_margin)
     template = GripperTemplate(spacing=cfg.voxel_size)
     clouds = []
     for frame in frames:

@@ -1,4 +1,4 @@
-"""Records -> frames with exactly the data contract's features (``lerobot_lidea.dataset.contract``).
+"""Records -> contract frames (built by :mod:`lerobot_lidea.dataset.frames`).
 
 Human frames get the virtual gripper of :func:`lerobot_lidea.geometry.fit_gripper_to_hand` as their state, and
 the next kept frame's state as their action (the last frame repeats its own state). Robot frames keep their
@@ -16,6 +16,7 @@ from lerobot_lidea.convert.errors import BadInputError
 from lerobot_lidea.convert.masks import hand_mask_from_keypoints
 from lerobot_lidea.convert.record import FrameRecord, PairRecord
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.dataset.frames import demo_frame, pair_frame
 from lerobot_lidea.geometry.hand_fit import fit_gripper_to_hand
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
 
@@ -79,14 +80,7 @@ def with_next_state_actions_split(
         yield previous[0], previous[1], previous[1]
 
 
-def depth_to_millimetres(depth_m: np.ndarray | None, height: int, width: int) -> np.ndarray:
-    """(H, W, 1) uint16 millimetres, the contract's storage of depth (0 = no measurement)."""
-    if depth_m is None:
-        return np.zeros((height, width, 1), dtype=np.uint16)
-    return contract.stored_depth(contract.depth_m_to_mm(depth_m))[..., None]
-
-
-def demo_frame(
+def record_demo_frame(
     record: FrameRecord,
     state: np.ndarray,
     action: np.ndarray,
@@ -94,37 +88,31 @@ def demo_frame(
     camera: str = contract.DEFAULT_CAMERA,
 ) -> dict[str, object]:
     """The contract frame of a human or robot record (without ``task``)."""
-    height, width = record.image_size
+    depth_mm = None if record.depth_m is None else contract.depth_m_to_mm(record.depth_m)
     if record.is_robot:
-        mask = np.zeros((height, width), dtype=bool)
-        keypoints = np.zeros(3 * contract.NUM_HAND_KEYPOINTS, dtype=np.float32)
-        joints = record.joints
-        embodiment = contract.Embodiment.ROBOT
+        embodiment_fields = {"embodiment": contract.Embodiment.ROBOT, "joints": record.joints}
     else:
         mask = record.hand_mask
-        if mask is None:
-            mask = (
-                hand_mask_from_keypoints(record.keypoints_cam(), record.K, height, width)
-                if mask_fallback == MaskFallback.KEYPOINTS
-                else np.zeros((height, width), dtype=bool)
-            )
-        keypoints = record.keypoints_base.reshape(-1)
-        joints = np.zeros(contract.NUM_JOINTS)
-        embodiment = contract.Embodiment.HUMAN
-    return {
-        contract.rgb_key(camera): record.rgb,
-        contract.depth_key(camera): depth_to_millimetres(record.depth_m, height, width),
-        contract.hand_mask_key(camera): contract.hand_mask_frame_value(mask),
-        contract.intrinsics_key(camera): np.asarray(record.K, dtype=np.float32).reshape(9),
-        contract.extrinsics_key(camera): np.asarray(record.T_base_cam, dtype=np.float32).reshape(16),
-        contract.STATE_KEY: np.asarray(state, dtype=np.float32),
-        contract.ACTION_KEY: np.asarray(action, dtype=np.float32),
-        contract.JOINTS_KEY: np.asarray(joints, dtype=np.float32),
-        contract.HAND_KEYPOINTS_KEY: np.asarray(keypoints, dtype=np.float32),
-        contract.EMBODIMENT_KEY: np.array([float(embodiment)], dtype=np.float32),
-    }
+        if mask is None and mask_fallback == MaskFallback.KEYPOINTS:
+            height, width = record.image_size
+            mask = hand_mask_from_keypoints(record.keypoints_cam(), record.K, height, width)
+        embodiment_fields = {
+            "embodiment": contract.Embodiment.HUMAN,
+            "hand_mask": mask,
+            "hand_keypoints_base": record.keypoints_base,
+        }
+    return demo_frame(
+        rgb=record.rgb,
+        depth_mm=depth_mm,
+        K=record.K,
+        T_base_cam=record.T_base_cam,
+        state=state,
+        action=action,
+        camera=camera,
+        **embodiment_fields,
+    )
 
 
-def pair_frame(record: PairRecord) -> dict[str, np.ndarray]:
+def record_pair_frame(record: PairRecord) -> dict[str, np.ndarray]:
     """The contract frame of a distillation pair (without ``task``)."""
-    return {**record.images, contract.ROI_BOX_KEY: np.asarray(record.roi_box, dtype=np.float32)}
+    return pair_frame(record.images, record.roi_box)

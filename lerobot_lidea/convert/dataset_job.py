@@ -11,17 +11,17 @@ from lerobot_lidea.convert.config import ConvertConfig, HumanDemoConfig, MaskFal
 from lerobot_lidea.convert.contract_frames import (
     EPISODE_BREAK,
     continuous,
-    demo_frame,
     human_state,
-    pair_frame,
+    record_demo_frame,
+    record_pair_frame,
     with_next_state_actions_split,
 )
 from lerobot_lidea.convert.errors import BadInputError, Scope, SkippedItem
 from lerobot_lidea.convert.pipeline import ConversionJob, EpisodeOutcome, handle_bad_input, skip_episode
 from lerobot_lidea.convert.record import FrameRecord, PairRecord
 from lerobot_lidea.convert.sources.base import EpisodeSpec, OpenEpisode, OutputKind, Source
-from lerobot_lidea.convert.writer import ChunkWriter, DatasetSettings, merge_datasets
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.dataset.chunk_writer import ChunkWriter, DatasetSettings, merge_datasets
 
 
 def output_features(kind: OutputKind, height: int, width: int, use_videos: bool) -> dict[str, dict]:
@@ -77,7 +77,7 @@ class DatasetConversionJob(ConversionJob):
     def fingerprint(self) -> str:
         return self.config.fingerprint()
 
-    def convert_chunk(
+    def write_chunk(
         self, specs: Sequence[EpisodeSpec], output_dir: Path, strict: bool
     ) -> list[EpisodeOutcome]:
         with ChunkWriter(output_dir, self.settings) as writer:
@@ -176,9 +176,9 @@ class DatasetConversionJob(ConversionJob):
                     yield EPISODE_BREAK
                 previous = record
                 frame = (
-                    demo_frame(record, record.state, record.action)
+                    record_demo_frame(record, record.state, record.action)
                     if kind == OutputKind.ROBOT_DEMO
-                    else pair_frame(record)
+                    else record_pair_frame(record)
                 )
                 yield record.frame_id, frame
         else:
@@ -193,7 +193,7 @@ class DatasetConversionJob(ConversionJob):
                     yield item
                     continue
                 record, state, action = item
-                yield record.frame_id, demo_frame(record, state, action, fallback)
+                yield record.frame_id, record_demo_frame(record, state, action, fallback)
 
     @staticmethod
     def _human_states(

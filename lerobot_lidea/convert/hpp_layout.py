@@ -34,7 +34,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from lerobot_lidea.convert.fs import link_tree, write_json_atomic
+from lerobot_lidea.dataset.files import link_tree, write_json_atomic
 
 HPP_FORMAT = "lidea-hpp"
 HPP_VERSION = 1

@@ -7,7 +7,6 @@ arm moves smoothly and stays on one IK branch.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -15,26 +14,13 @@ import pytorch_kinematics as pk
 import torch
 
 from lerobot_lidea.dataset.contract import HOME_JOINTS_DEG
-from lerobot_lidea.robot.kinematics import TcpForwardKinematics
+from lerobot_lidea.geometry.robot_model import IKResult, robot_model
 
 HOME_JOINTS_RAD = np.deg2rad(HOME_JOINTS_DEG)
 
 
-@dataclass
-class IKResult:
-    joints: np.ndarray  # (7,) rad
-    position_error_m: float
-    rotation_error_rad: float
-
-    def within(self, position_tolerance_m: float, rotation_tolerance_rad: float) -> bool:
-        return (
-            self.position_error_m <= position_tolerance_m
-            and self.rotation_error_rad <= rotation_tolerance_rad
-        )
-
-
 class ArmIK:
-    """``T_base_tcp -> joints`` for the arm of a URDF (default: the repo's Rizon 4 + 2F-85)."""
+    """``T_base_tcp -> joints`` for the arm of a URDF (default: the repo's Rizon 4 + 2F-85); a ``TcpIK``."""
 
     def __init__(
         self,
@@ -45,9 +31,9 @@ class ArmIK:
         rotation_tolerance_rad: float = 1e-2,
         seed: int = 0,
     ):
-        self.kinematics = TcpForwardKinematics(Path(urdf_path) if urdf_path is not None else None)
-        self.chain = self.kinematics.chain
-        limits = np.stack([self.kinematics.joint_lower, self.kinematics.joint_upper], axis=1)
+        self.robot = robot_model(urdf_path)
+        self.chain = self.robot.chain
+        limits = np.stack([self.robot.joint_lower, self.robot.joint_upper], axis=1)
         self.joint_limits = torch.tensor(limits, dtype=torch.float64)
         self.num_random_restarts = num_random_restarts
         self.max_iterations = max_iterations
@@ -57,11 +43,11 @@ class ArmIK:
 
     def forward(self, joints: np.ndarray) -> np.ndarray:
         """(7,) -> (4, 4) T_base_tcp."""
-        return self.kinematics.tcp_pose(joints)
+        return self.robot.tcp_pose(joints)
 
-    def solve(self, T_base_tcp: np.ndarray, seed_joints: np.ndarray = HOME_JOINTS_RAD) -> IKResult:
-        """One pose (4, 4) -> the solution closest to ``seed_joints``."""
-        return self.solve_sequence(np.asarray(T_base_tcp)[None], seed_joints)[0]
+    def solve(self, T_base_tcp: np.ndarray, q_start: np.ndarray = HOME_JOINTS_RAD) -> IKResult:
+        """One pose (4, 4) -> the solution closest to ``q_start``."""
+        return self.solve_sequence(np.asarray(T_base_tcp)[None], q_start)[0]
 
     def solve_sequence(self, poses: np.ndarray, start_joints: np.ndarray = HOME_JOINTS_RAD) -> list[IKResult]:
         """(N, 4, 4) TCP poses -> IK results, solved in one batch from shared starts (``start_joints``, home,

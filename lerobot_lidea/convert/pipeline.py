@@ -1,53 +1,26 @@
-"""Resumable, sharded, parallel conversion: chunks of episodes are converted into ``<root>.shards/``, then
-merged into ``<root>``.
+"""The converters' jobs (``lidea-convert``, ``lidea-synthesize-pseudo``) on the package's resumable sharded
+writer (:mod:`lerobot_lidea.dataset.sharded_writer`: chunks in ``<root>.shards/``, merged into ``<root>``,
+locally or one shard per datatrove/SLURM task).
 
-The episodes are cut into fixed chunks of ``episodes_per_chunk`` consecutive episodes; a chunk is the unit of
-work, of atomic writing and of sharding (chunk ``c`` belongs to shard ``c % num_shards``). Layout of the work
-directory ``<root>.shards/``:
-
-- ``plan.json``: the output fingerprint and the ordered episode keys (a rerun with other options is refused);
-- ``chunk-<n>/``: a finished chunk (written as ``chunk-<n>.tmp/`` and renamed when complete), with
-  ``lidea_chunk.json`` recording each episode's frame count and skipped items (unusable episodes are recorded
-  there too, so they are not retried);
-- ``group-<n>/``: with more than ``merge_group_size`` chunks, groups of consecutive chunks merged (in
-  parallel) before the final merge;
-- ``merged.tmp/``: the final merge in progress, renamed to ``<root>`` when finished.
-
-Rerunning the same command after a kill resumes: finished chunks are kept, ``*.tmp`` leftovers are rewritten
-and the merge runs once every chunk is finished. ``<root>`` only appears, complete, at the end.
-
-The work directory is created with a marker file (:mod:`lerobot_lidea.utils.workdir`): an existing
-``<root>.shards/`` without it (a folder of the user's own) is refused and never adopted or deleted. A finished
-output records the fingerprint of the command that wrote it; a rerun into it with another input or other
-output options is refused instead of printing the old summary.
+A finished output records the fingerprint of the command that wrote it; a rerun into it with another input or
+other output options is refused instead of printing the old summary.
 """
 
 from __future__ import annotations
 
-import abc
 import json
 import logging
-import multiprocessing
-import os
-import shutil
 import time
-from collections.abc import Sequence
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from tqdm import tqdm
-
 from lerobot_lidea.convert.errors import BadInputError, Scope, SkippedItem
-from lerobot_lidea.convert.fs import write_json_atomic
 from lerobot_lidea.convert.sources.base import EpisodeSpec
-from lerobot_lidea.utils.workdir import claim_work_dir, remove_work_dir
+from lerobot_lidea.dataset.sharded_writer import ShardedJob, work_dir_of, write_sharded
+from lerobot_lidea.utils.workdir import remove_work_dir
 
 logger = logging.getLogger(__name__)
 
-PLAN_FILE = "plan.json"
-CHUNK_MANIFEST = "lidea_chunk.json"
-MERGE_DIR = "merged.tmp"
 MAX_LISTED_SKIPS = 50
 WORK_DIR_OWNER = "lidea-convert"
 
@@ -70,6 +43,10 @@ class EpisodeOutcome:
     def __post_init__(self) -> None:
         if self.num_episodes is None:
             self.num_episodes = 1 if self.num_frames > 0 else 0
+
+    @property
+    def frames_written(self) -> int:
+        return self.num_frames
 
     def to_dict(self) -> dict:
         return {
@@ -145,37 +122,43 @@ class ConversionSummary:
         return "\n".join(lines)
 
 
-class ConversionJob(abc.ABC):
-    """One kind of output: how to list, convert and merge its episodes. Pickled to every worker process."""
+class ConversionJob(ShardedJob):
+    """One kind of converter output: how to list, convert and merge its episodes."""
 
     name: str = "convert"
+    work_dir_owner = WORK_DIR_OWNER
     # Path, relative to the output root, of the summary file whose presence marks a finished output.
     summary_file: str = "meta/lidea_conversion.json"
-    # Consecutive episodes per chunk, and chunks merged per group before the final merge (None: no groups).
-    episodes_per_chunk: int = 1
-    merge_group_size: int | None = None
 
-    @abc.abstractmethod
-    def episodes(self) -> list[EpisodeSpec]: ...
+    def outcome_from_dict(self, data: dict) -> EpisodeOutcome:
+        return EpisodeOutcome.from_dict(data)
 
-    @abc.abstractmethod
-    def fingerprint(self) -> str: ...
+    def nothing_written(self, outcomes: list[EpisodeOutcome]) -> str:
+        skipped = [item for o in outcomes for item in o.skipped]
+        return "no episode could be converted:\n" + "\n".join(
+            f"  - {item}" for item in skipped[:MAX_LISTED_SKIPS]
+        )
 
-    @abc.abstractmethod
-    def convert_chunk(
-        self, specs: Sequence[EpisodeSpec], output_dir: Path, strict: bool
-    ) -> list[EpisodeOutcome]:
-        """Write these episodes into ``output_dir`` (absent beforehand; left absent if no frame is written).
+    def progress_postfix(self, frames_this_run: int, outcomes: list[EpisodeOutcome]) -> dict[str, object]:
+        return {"frames": frames_this_run, "skipped": sum(len(o.skipped) for o in outcomes)}
 
-        An episode whose input is unusable is recorded as skipped (:func:`skip_episode`); with ``strict`` the
-        first bad input is raised instead."""
+    def finish_output(self, merge_dir: Path, output_root: Path, outcomes: list[EpisodeOutcome]) -> None:
+        summary_path = merge_dir / self.summary_file
+        summary_path.parent.mkdir(parents=True, exist_ok=True)
+        data = _summary(output_root, True, outcomes).to_dict()
+        summary_path.write_text(json.dumps({**data, "fingerprint": self.fingerprint()}, indent=2))
 
-    @abc.abstractmethod
-    def merge(self, chunk_dirs: Sequence[Path], output_dir: Path, pack_files: bool = True) -> None:
-        """Merge finished non-empty chunks (or merged groups of them), in order, into ``output_dir``.
 
-        ``pack_files=False`` (the final merge of groups, whose files are already large) keeps each source's
-        data and video files as separate files instead of rewriting them into shared ones."""
+def _summary(output: Path, complete: bool, outcomes: list[EpisodeOutcome], **extra) -> ConversionSummary:
+    return ConversionSummary(
+        output,
+        complete,
+        sum(o.num_episodes for o in outcomes),
+        sum(o.num_frames for o in outcomes),
+        [item for o in outcomes for item in o.skipped],
+        repaired=[item for o in outcomes for item in o.repaired],
+        **extra,
+    )
 
 
 def handle_bad_input(error: BadInputError, episode: str, skipped: list[SkippedItem], strict: bool) -> None:
@@ -192,99 +175,6 @@ def skip_episode(
     if strict:
         raise error
     return EpisodeOutcome(spec.key, 0, [*skipped, SkippedItem.from_error(error, spec.key)])
-
-
-def _chunk_dir(work_dir: Path, chunk: int) -> Path:
-    return work_dir / f"chunk-{chunk:08d}"
-
-
-def read_chunk_outcomes(chunk_dir: Path) -> list[EpisodeOutcome] | None:
-    manifest = chunk_dir / CHUNK_MANIFEST
-    if not manifest.is_file():
-        return None
-    return [EpisodeOutcome.from_dict(d) for d in json.loads(manifest.read_text())]
-
-
-def _convert_chunk(
-    job: ConversionJob, specs: Sequence[EpisodeSpec], chunk: int, work_dir: Path, strict: bool
-) -> list[EpisodeOutcome]:
-    final_dir = _chunk_dir(work_dir, chunk)
-    tmp_dir = final_dir.with_name(final_dir.name + ".tmp")
-    shutil.rmtree(tmp_dir, ignore_errors=True)
-    try:
-        outcomes = job.convert_chunk(specs, tmp_dir, strict)
-    except BaseException:
-        shutil.rmtree(tmp_dir, ignore_errors=True)
-        raise
-    if not any(o.num_frames for o in outcomes):
-        shutil.rmtree(tmp_dir, ignore_errors=True)  # keep only the manifest of an empty chunk
-    tmp_dir.mkdir(parents=True, exist_ok=True)
-    (tmp_dir / CHUNK_MANIFEST).write_text(json.dumps([o.to_dict() for o in outcomes], indent=2))
-    os.replace(tmp_dir, final_dir)
-    return outcomes
-
-
-_worker_job: ConversionJob | None = None
-
-
-def _init_worker(job: ConversionJob) -> None:
-    global _worker_job
-    _worker_job = job
-
-
-def _convert_in_worker(
-    specs: Sequence[EpisodeSpec], chunk: int, work_dir: Path, strict: bool
-) -> list[EpisodeOutcome]:
-    return _convert_chunk(_worker_job, specs, chunk, work_dir, strict)
-
-
-def _merge_group_in_worker(chunk_dirs: list[Path], group_dir: Path) -> Path:
-    return _merge_group(_worker_job, chunk_dirs, group_dir)
-
-
-def _merge_group(job: ConversionJob, chunk_dirs: Sequence[Path], group_dir: Path) -> Path:
-    tmp_dir = group_dir.with_name(group_dir.name + ".tmp")
-    shutil.rmtree(tmp_dir, ignore_errors=True)
-    job.merge(chunk_dirs, tmp_dir)
-    os.replace(tmp_dir, group_dir)
-    return group_dir
-
-
-def _parallel_map(
-    job: ConversionJob, worker_fn, calls: list[tuple], num_workers: int, serial_fn, on_result
-) -> None:
-    """``on_result(i, fn(*calls[i]))`` for every call: in this process, or in ``num_workers`` spawned ones."""
-    if num_workers <= 1 or len(calls) <= 1:
-        for i, args in enumerate(calls):
-            on_result(i, serial_fn(job, *args))
-        return
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(
-        num_workers, mp_context=context, initializer=_init_worker, initargs=(job,)
-    ) as pool:
-        futures = {pool.submit(worker_fn, *args): i for i, args in enumerate(calls)}
-        remaining = set(futures)
-        while remaining:
-            done, remaining = wait(remaining, return_when=FIRST_EXCEPTION)
-            for future in done:
-                if future.exception() is not None:
-                    pool.shutdown(wait=True, cancel_futures=True)
-                    raise future.exception()
-                on_result(futures[future], future.result())
-
-
-def _check_plan(work_dir: Path, job: ConversionJob, keys: list[str]) -> None:
-    plan = {"job": job.name, "fingerprint": job.fingerprint(), "episodes": keys}
-    plan_path = work_dir / PLAN_FILE
-    if plan_path.is_file():
-        existing = json.loads(plan_path.read_text())
-        if existing["fingerprint"] != plan["fingerprint"] or existing["episodes"] != keys:
-            raise RuntimeError(
-                f"{work_dir} holds an unfinished conversion with other options or another input: rerun the "
-                f"same command to resume it, or delete {work_dir} to start over"
-            )
-        return
-    write_json_atomic(plan_path, plan)
 
 
 def _finished_summary(root: Path, job: ConversionJob) -> ConversionSummary | None:
@@ -323,30 +213,6 @@ def _finished_summary(root: Path, job: ConversionJob) -> ConversionSummary | Non
     return summary
 
 
-def _merged_groups(
-    job: ConversionJob, chunk_dirs: list[Path], work_dir: Path, num_workers: int
-) -> list[Path]:
-    """With more chunks than ``job.merge_group_size``, merge fixed groups of consecutive chunks first (in
-    parallel, each kept once finished), so that the final merge reads a few group datasets."""
-    size = job.merge_group_size
-    if size is None or len(chunk_dirs) <= size:
-        return chunk_dirs
-    groups = [chunk_dirs[i : i + size] for i in range(0, len(chunk_dirs), size)]
-    group_dirs = [work_dir / f"group-{i:06d}" for i in range(len(groups))]
-    calls = [
-        (group, group_dir)
-        for group, group_dir in zip(groups, group_dirs, strict=True)
-        if not group_dir.exists()
-    ]
-    with tqdm(
-        total=len(groups), initial=len(groups) - len(calls), desc=f"{job.name} merge", unit="group"
-    ) as bar:
-        _parallel_map(
-            job, _merge_group_in_worker, calls, num_workers, _merge_group, lambda i, _: bar.update(1)
-        )
-    return group_dirs
-
-
 def run_conversion(
     job: ConversionJob,
     output_root: Path,
@@ -360,82 +226,30 @@ def run_conversion(
     """Convert (this shard of) ``job``'s episodes, resuming earlier runs; merge them into ``output_root``."""
     start = time.perf_counter()
     output_root = Path(output_root)
-    work_dir = Path(f"{output_root}.shards")
     finished = _finished_summary(output_root, job)
     if finished is not None:
         logger.info(f"{output_root} is already a finished conversion of this command")
         if not keep_shards:
-            remove_work_dir(work_dir, WORK_DIR_OWNER)
+            remove_work_dir(work_dir_of(output_root), WORK_DIR_OWNER)
         return finished
     if output_root.exists():
         raise FileExistsError(
             f"{output_root} exists and is not a finished conversion of this command: choose another --root"
         )
-
-    specs = job.episodes()
-    claim_work_dir(work_dir, WORK_DIR_OWNER, "its work folder")
-    _check_plan(work_dir, job, [spec.key for spec in specs])
-    shard_label = None if shard_index is None else f"{shard_index}/{num_shards}"
-    size = job.episodes_per_chunk
-    chunks = [specs[i : i + size] for i in range(0, len(specs), size)]
-    mine = [c for c in range(len(chunks)) if shard_index is None or c % num_shards == shard_index]
-    outcomes = {c: read_chunk_outcomes(_chunk_dir(work_dir, c)) for c in mine}
-    pending = [c for c in mine if outcomes[c] is None]
-    if len(pending) < len(mine):
-        logger.info(f"resuming: {len(mine) - len(pending)} of {len(mine)} chunks already converted")
-
-    total_episodes = sum(len(chunks[c]) for c in mine)
-    done_episodes = total_episodes - sum(len(chunks[c]) for c in pending)
-    new_frames = 0
-    with tqdm(total=total_episodes, initial=done_episodes, desc=job.name, unit="episode") as progress:
-
-        def record(chunk: int, chunk_outcomes: list[EpisodeOutcome]) -> None:
-            nonlocal new_frames
-            outcomes[chunk] = chunk_outcomes
-            new_frames += sum(o.num_frames for o in chunk_outcomes)
-            progress.update(len(chunk_outcomes))
-            progress.set_postfix(
-                frames=new_frames, skipped=sum(len(o.skipped) for c in outcomes.values() if c for o in c)
-            )
-
-        calls = [(chunks[c], c, work_dir, strict) for c in pending]
-        _parallel_map(
-            job,
-            _convert_in_worker,
-            calls,
-            num_workers,
-            _convert_chunk,
-            lambda i, result: record(pending[i], result),
-        )
-
-    episode_outcomes = [o for c in mine for o in outcomes[c]]
-    skipped = [item for o in episode_outcomes for item in o.skipped]
-    repaired = [item for o in episode_outcomes for item in o.repaired]
-    episodes = sum(o.num_episodes for o in episode_outcomes)
-    frames = sum(o.num_frames for o in episode_outcomes)
-    elapsed = time.perf_counter() - start
-    if shard_index is not None:
-        return ConversionSummary(
-            work_dir, False, episodes, frames, skipped, new_frames, elapsed, shard_label, repaired
-        )
-
-    chunk_dirs = [_chunk_dir(work_dir, c) for c in mine if any(o.num_frames for o in outcomes[c])]
-    if not chunk_dirs:
-        raise RuntimeError(
-            "no episode could be converted:\n"
-            + "\n".join(f"  - {item}" for item in skipped[:MAX_LISTED_SKIPS])
-        )
-    merge_dir = work_dir / MERGE_DIR
-    shutil.rmtree(merge_dir, ignore_errors=True)
-    sources = _merged_groups(job, chunk_dirs, work_dir, num_workers)
-    job.merge(sources, merge_dir, pack_files=sources is chunk_dirs)
-    summary = ConversionSummary(
-        output_root, True, episodes, frames, skipped, new_frames, time.perf_counter() - start, None, repaired
+    run = write_sharded(
+        job,
+        output_root,
+        num_workers=num_workers,
+        shard_index=shard_index,
+        num_shards=num_shards,
+        strict=strict,
+        keep_work_dir=keep_shards,
     )
-    summary_path = merge_dir / job.summary_file
-    summary_path.parent.mkdir(parents=True, exist_ok=True)
-    summary_path.write_text(json.dumps({**summary.to_dict(), "fingerprint": job.fingerprint()}, indent=2))
-    os.replace(merge_dir, output_root)
-    if not keep_shards:
-        remove_work_dir(work_dir, WORK_DIR_OWNER)
-    return summary
+    return _summary(
+        output_root if run.complete else run.work_dir,
+        run.complete,
+        run.outcomes,
+        frames_this_run=run.frames_this_run,
+        elapsed_s=time.perf_counter() - start,
+        shard=None if shard_index is None else f"{shard_index}/{num_shards}",
+    )

@@ -4,27 +4,22 @@ The robot comes from a URDF: the repo's Rizon 4 + 2F-85 (primitive shapes) by de
 description with meshes when the user points to it (``package://<pkg>/...`` mesh paths are resolved through
 ``package_dirs`` or by searching the folders above the URDF). The camera follows the data's pinhole ``K`` and
 ``T_base_cam`` exactly (MuJoCo pixel intrinsics, as in ``lerobot_lidea.sim.camera``). Only visual geoms are
-drawn; the gripper joint follows the URDF's type: a prismatic ``finger_joint`` is half the opening (the repo's
-model), a revolute one is the 2F-85 knuckle angle; mimic joints follow their URDF multiplier and offset.
+drawn. The MuJoCo model and the gripper's width -> joints mapping come from
+:mod:`lerobot_lidea.geometry.robot_model`.
 """
 
 from __future__ import annotations
 
-import math
-import re
 import weakref
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, JOINT_NAMES
 from lerobot_lidea.geometry.camera import PinholeCamera, add_camera_to_spec, mujoco_camera_quat
-from lerobot_lidea.robot.kinematics import default_urdf_path
+from lerobot_lidea.geometry.robot_model import robot_model, urdf_mjspec
 
-FINGER_JOINT = "finger_joint"
 CAMERA_NAME = "data_camera"
 VISUAL_GROUP = 1  # MuJoCo's URDF import puts <visual> geoms in group 1 (contype 0), <collision> in group 0
 
@@ -36,71 +31,20 @@ class RobotRender:
     depth_m: np.ndarray  # (H, W) float32, z-depth of the robot, 0 elsewhere
 
 
-def robotiq_knuckle_angle(width_m: float) -> float:
-    """2F-85 knuckle angle (rad, 0 = open) for an opening width (inverse of its four-bar linkage)."""
-    width = float(np.clip(width_m, 0.0, GRIPPER_STROKE_M))
-    return float(np.clip(0.715 - math.asin(np.clip((width - 0.010) / 0.1143, -1.0, 1.0)), 0.0, 0.8))
-
-
-def _resolve_mesh_path(filename: str, urdf_dir: Path, package_dirs: dict[str, Path]) -> str:
-    if filename.startswith("package://"):
-        package, _, relative = filename[len("package://") :].partition("/")
-        if package in package_dirs:
-            return str(Path(package_dirs[package]) / relative)
-        for parent in (urdf_dir, *urdf_dir.parents):
-            candidate = parent / package / relative if parent.name != package else parent / relative
-            if candidate.is_file():
-                return str(candidate)
-        raise FileNotFoundError(
-            f"mesh {filename}: package {package!r} not found; pass its folder in package_dirs"
-        )
-    path = Path(filename.removeprefix("file://"))
-    return str(path if path.is_absolute() else urdf_dir / path)
-
-
 class RobotRenderer:
     """Renders the robot of a URDF into a pinhole camera; one compiled MuJoCo model per image size and K."""
 
     def __init__(self, urdf_path: Path | None = None, package_dirs: dict[str, Path] | None = None):
-        self.urdf_path = Path(urdf_path) if urdf_path is not None else default_urdf_path()
-        if not self.urdf_path.is_file():
-            raise FileNotFoundError(f"robot URDF not found: {self.urdf_path}")
+        self.robot = robot_model(urdf_path)
         self.package_dirs = {k: Path(v) for k, v in (package_dirs or {}).items()}
-        self._urdf_text = self._prepared_urdf()
-        root = ET.fromstring(self._urdf_text)
-        self._mimic = {
-            joint.get("name"): (
-                mimic.get("joint"),
-                float(mimic.get("multiplier", 1)),
-                float(mimic.get("offset", 0)),
-            )
-            for joint in root.iter("joint")
-            if (mimic := joint.find("mimic")) is not None
-        }
-        finger = next((j for j in root.iter("joint") if j.get("name") == FINGER_JOINT), None)
-        if finger is None:
-            raise ValueError(f"{self.urdf_path} has no {FINGER_JOINT!r} (the gripper's driving joint)")
-        self._finger_is_prismatic = finger.get("type") == "prismatic"
         self._models: dict[tuple, tuple[mujoco.MjModel, mujoco.MjData, mujoco.Renderer]] = {}
         # Free the GL contexts before interpreter teardown (MuJoCo's own __del__ fails that late).
         self._finalizer = weakref.finalize(self, _close_renderers, self._models)
 
-    def _prepared_urdf(self) -> str:
-        """URDF text with absolute mesh paths and the MuJoCo compiler options rendering needs."""
-        tree = ET.parse(self.urdf_path)
-        for mesh in tree.getroot().iter("mesh"):
-            mesh.set(
-                "filename",
-                _resolve_mesh_path(mesh.get("filename", ""), self.urdf_path.parent, self.package_dirs),
-            )
-        text = ET.tostring(tree.getroot(), encoding="unicode")
-        compiler = '<mujoco><compiler fusestatic="false" discardvisual="false" strippath="false"/></mujoco>'
-        return re.sub(r"(<robot\b[^>]*>)", r"\1" + compiler, text, count=1)
-
     def _model(self, K: np.ndarray, height: int, width: int):
         key = (height, width, *np.round(np.asarray(K, dtype=float).reshape(-1), 6))
         if key not in self._models:
-            spec = mujoco.MjSpec.from_string(self._urdf_text)
+            spec = urdf_mjspec(self.robot.urdf_path, visual=True, package_dirs=self.package_dirs)
             spec.visual.global_.offwidth = max(width, 1)
             spec.visual.global_.offheight = max(height, 1)
             spec.worldbody.add_light(pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0], diffuse=[0.7, 0.7, 0.7])
@@ -110,22 +54,6 @@ class RobotRenderer:
             model = spec.compile()
             self._models[key] = (model, mujoco.MjData(model), mujoco.Renderer(model, height, width))
         return self._models[key]
-
-    def _set_joints(
-        self, model: mujoco.MjModel, data: mujoco.MjData, joints: np.ndarray, width_m: float
-    ) -> None:
-        values = dict(zip(JOINT_NAMES, np.asarray(joints, dtype=float), strict=True))
-        values[FINGER_JOINT] = (
-            float(np.clip(width_m, 0.0, GRIPPER_STROKE_M)) / 2
-            if self._finger_is_prismatic
-            else robotiq_knuckle_angle(width_m)
-        )
-        for name, (source, multiplier, offset) in self._mimic.items():
-            values[name] = multiplier * values.get(source, 0.0) + offset
-        for name, value in values.items():
-            joint_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-            if joint_id >= 0:
-                data.qpos[model.jnt_qposadr[joint_id]] = value
 
     def render(
         self,
@@ -141,7 +69,7 @@ class RobotRenderer:
         camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_NAME)
         model.cam_pos[camera_id] = np.asarray(T_base_cam)[:3, 3]
         model.cam_quat[camera_id] = mujoco_camera_quat(T_base_cam)
-        self._set_joints(model, data, joints, gripper_width_m)
+        self.robot.pose(model, data, joints, gripper_width_m)
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)
         option = mujoco.MjvOption()

@@ -24,21 +24,17 @@ from lerobot_lidea.convert.hpp_layout import (
 )
 from lerobot_lidea.convert.ik import ArmIK
 from lerobot_lidea.convert.lerobot_reader import SourceDataset
-from lerobot_lidea.convert.pipeline import (
-    ConversionJob,
-    EpisodeOutcome,
-    handle_bad_input,
-    read_chunk_outcomes,
-    skip_episode,
-)
+from lerobot_lidea.convert.pipeline import ConversionJob, EpisodeOutcome, handle_bad_input, skip_episode
 from lerobot_lidea.convert.placement import PlacementMode, place_robot_base
 from lerobot_lidea.convert.render_robot import RobotRenderer, composite
-from lerobot_lidea.convert.roi import gripper_points_cam, interaction_box
 from lerobot_lidea.convert.sources.base import EpisodeSpec
 from lerobot_lidea.convert.synthesis_config import SynthesizeConfig
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.dataset.sharded_writer import read_chunk_outcomes
+from lerobot_lidea.geometry.camera import PinholeCamera
 from lerobot_lidea.geometry.hand_fit import fit_gripper_to_hand_sequence
 from lerobot_lidea.geometry.human_mask import dilate_mask
+from lerobot_lidea.geometry.roi import roi_box
 
 
 class Stage1Job(ConversionJob):
@@ -83,7 +79,7 @@ class Stage1Job(ConversionJob):
     def fingerprint(self) -> str:
         return self.config.fingerprint()
 
-    def convert_chunk(
+    def write_chunk(
         self, specs: Sequence[EpisodeSpec], output_dir: Path, strict: bool
     ) -> list[EpisodeOutcome]:
         outcomes = []
@@ -179,9 +175,7 @@ class Stage1Job(ConversionJob):
             )
             depth = frame.get(contract.depth_key(camera)) if self.config.depth_occlusion else None
             pseudo, visible = composite(inpainted[index], render, depth, removed[index])
-            points = np.concatenate(
-                [keypoints_cam[index], gripper_points_cam(T_cam_tcp[index], widths[index])]
-            )
+            camera_frame = PinholeCamera(K[index], np.eye(4), width, height)
             annotations = {
                 "frame_index": np.int64(frame["frame_index"]),
                 "K": K[index],
@@ -190,7 +184,7 @@ class Stage1Job(ConversionJob):
                 "gripper_width": np.float64(widths[index]),
                 "T_cam_base": T_cam_base[index],
                 "joints": result.joints,
-                "roi_box": interaction_box(points, K[index], height, width),
+                "roi_box": roi_box(camera_frame, T_cam_tcp[index], widths[index]),
             }
             yield rgb[index], pseudo, visible, annotations
 
@@ -198,7 +192,7 @@ class Stage1Job(ConversionJob):
         sequence_ids, num_frames = [], 0
         specs = {spec.key: spec for spec in self.episodes()}
         for chunk_dir in chunk_dirs:
-            for outcome in read_chunk_outcomes(chunk_dir):
+            for outcome in read_chunk_outcomes(self, chunk_dir):
                 if outcome.num_frames:
                     sequence_id = self.sequence_id(specs[outcome.key])
                     link_sequence(chunk_dir / outcome.key, output_dir, sequence_id)

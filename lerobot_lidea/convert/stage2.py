@@ -2,7 +2,7 @@
 
 The robot is rendered at the recorded joint configuration and gripper width through the frame's calibrated
 camera and pasted over the real image: the pair differs only in how the robot looks (rendered vs real). The
-RoI box frames the gripper at the recorded TCP pose.
+RoI box (:mod:`lerobot_lidea.geometry.roi`) frames the gripper pads at the recorded TCP pose.
 """
 
 from __future__ import annotations
@@ -16,10 +16,11 @@ from lerobot_lidea.convert.errors import BadInputError, Scope
 from lerobot_lidea.convert.lerobot_reader import SourceDataset
 from lerobot_lidea.convert.record import PairRecord
 from lerobot_lidea.convert.render_robot import RobotRenderer, composite
-from lerobot_lidea.convert.roi import gripper_points_cam, interaction_box
 from lerobot_lidea.convert.sources.base import EpisodeSpec, OpenEpisode, OutputKind, Source
 from lerobot_lidea.convert.synthesis_config import SynthesizeConfig
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.geometry.camera import PinholeCamera
+from lerobot_lidea.geometry.roi import roi_box
 from lerobot_lidea.geometry.rotations import tcp_vector_to_pose
 
 
@@ -81,7 +82,7 @@ class RenderedRobotPairSource(Source):
             T_cam_tcp = np.linalg.inv(T_base_cam) @ tcp_vector_to_pose(state)[0]
             yield PairRecord(
                 images={contract.PAIR_PSEUDO_ROBOT_KEY: pseudo, contract.PAIR_ROBOT_KEY: real},
-                roi_box=interaction_box(gripper_points_cam(T_cam_tcp, float(state[-1])), K, height, width),
+                roi_box=roi_box(PinholeCamera(K, np.eye(4), width, height), T_cam_tcp, float(state[-1])),
                 frame_id=str(int(frame["frame_index"])),
                 sources={contract.PAIR_ROBOT_KEY: spec.path, "roi_box": spec.path},
             )

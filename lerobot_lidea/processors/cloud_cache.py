@@ -23,11 +23,11 @@ temporary name and renamed); a rerun skips the finished blocks. When all are the
 so an existing ``<output>`` is always a finished cache. A lock on ``<output>.partial/key.json`` keeps a second
 builder out. Training only reads: every process of ``accelerate launch`` memory-maps the same files.
 
-    python -m lerobot_lidea.processors.cloud_cache --dataset.repo_id=local/stack50 \\
+    python -m lerobot_lidea.policy.cloud_cache_cli --dataset.repo_id=local/stack50 \\
         --dataset.root=data/stack50 --train_config=configs/lidea_sim.yaml --output_dir=cache/stack50_clouds
-then train with the same settings and ``--policy.hybrid_cloud_cache=cache/stack50_clouds``. The filter
-settings come from ``--train_config`` (a ``lerobot-train`` config file, plus any ``--policy.*`` flags), from
-``--policy_path`` (a pretrained policy folder) or from ``--policy.*`` flags alone.
+then train with the same settings and ``--policy.hybrid_cloud_cache=cache/stack50_clouds``. That command
+(:mod:`lerobot_lidea.policy.cloud_cache_cli`) lives in the policy layer, as it reads the filter settings from
+a policy config; this module only needs a ``FilterAndFillProcessorStep``.
 """
 
 from __future__ import annotations
@@ -35,29 +35,22 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import json
-import logging
 import os
-import sys
-from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import draccus
 import numpy as np
 import torch
 from numpy.lib.format import open_memmap
 from tqdm import tqdm
-
-from lerobot_lidea.policy.configuration_lidea import LideaConfig
-from lerobot_lidea.utils.cli import UsageError, command
 
 if TYPE_CHECKING:
     from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
 
     from lerobot_lidea.processors.filter_and_fill import FilterAndFillProcessorStep
 
-PROG = "python -m lerobot_lidea.processors.cloud_cache"
+# The command that builds a cache (lerobot_lidea.policy.cloud_cache_cli), named in this module's errors.
+BUILD_COMMAND = "python -m lerobot_lidea.policy.cloud_cache_cli"
 CACHE_FORMAT = 1  # bump when the background that filter_and_fill computes changes (cached = live)
 POINTS_FILE = "points.npy"
 COLORS_FILE = "colors.npy"
@@ -88,7 +81,7 @@ def _check_same(root: Path, what: str, cached: dict[str, Any], wanted: dict[str,
     if mismatched:
         raise ValueError(
             f"hybrid-cloud cache {root} was built for another {what} (cached, wanted): {mismatched}; "
-            f"rebuild it with `{PROG}`"
+            f"rebuild it with `{BUILD_COMMAND}`"
         )
 
 
@@ -103,7 +96,7 @@ class HybridCloudCache:
         if not all((root / name).is_file() for name in files):
             raise FileNotFoundError(
                 f"--policy.hybrid_cloud_cache={str(root)!r} is not a finished hybrid-cloud cache (needs "
-                f"{', '.join(files)}); build one with `{PROG}`"
+                f"{', '.join(files)}); build one with `{BUILD_COMMAND}`"
             )
         self.meta = json.loads((root / META_FILE).read_text())
         _check_same(root, "filter-and-fill setting", self.meta["signature"], signature)
@@ -252,80 +245,3 @@ def build_hybrid_cloud_cache(
     key_path.unlink()
     partial.rename(output_dir)
     return output_dir
-
-
-@dataclass
-class CloudCacheDatasetConfig:
-    repo_id: str
-    root: str | None = None
-
-
-@dataclass
-class CloudCacheConfig:
-    """``python -m lerobot_lidea.processors.cloud_cache`` (module doc)."""
-
-    dataset: CloudCacheDatasetConfig
-    output_dir: Path
-    policy: LideaConfig = field(default_factory=lambda: LideaConfig(device="cpu", push_to_hub=False))
-    # A lerobot-train config file (YAML/JSON, e.g. configs/lidea_sim.yaml): its policy + any --policy.* flags.
-    train_config: Path | None = None
-    # A pretrained policy folder (its config.json).
-    policy_path: Path | None = None
-    num_workers: int = 0  # processes filtering frames
-
-    def __post_init__(self) -> None:
-        if self.num_workers < 0:
-            raise ValueError(f"--num_workers must be >= 0, got {self.num_workers}")
-        if self.train_config is not None and self.policy_path is not None:
-            raise ValueError("--train_config and --policy_path are exclusive: give one")
-
-
-def resolve_policy(cfg: CloudCacheConfig, argv: Sequence[str]) -> LideaConfig:
-    """The policy config whose filter-and-fill settings the cache is built with."""
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.configs.train import TrainPipelineConfig
-
-    if cfg.policy_path is not None:
-        if not (cfg.policy_path / "config.json").is_file():
-            raise FileNotFoundError(f"--policy_path={cfg.policy_path}: no config.json in that folder")
-        policy = PreTrainedConfig.from_pretrained(str(cfg.policy_path))
-        source = f"--policy_path={cfg.policy_path}"
-    elif cfg.train_config is not None:
-        if not cfg.train_config.is_file():
-            raise FileNotFoundError(f"--train_config={cfg.train_config}: no such file")
-        policy_flags = [a for a in argv if a.startswith("--policy.")]
-        policy = draccus.parse(
-            TrainPipelineConfig,
-            str(cfg.train_config),
-            args=[f"--dataset.repo_id={cfg.dataset.repo_id}", *policy_flags],
-        ).policy
-        source = f"--train_config={cfg.train_config}"
-    else:
-        return cfg.policy
-    if not isinstance(policy, LideaConfig):
-        raise UsageError(f"{source} is not a lidea policy (type {getattr(policy, 'type', None)!r})")
-    return policy
-
-
-@command(PROG)
-def main(argv: Sequence[str] | None = None) -> None:
-    from lerobot.datasets import LeRobotDataset
-
-    from lerobot_lidea.policy.processor_lidea import make_filter_and_fill_step
-
-    logging.basicConfig(level=logging.INFO)
-    argv = list(sys.argv[1:] if argv is None else argv)
-    cfg = draccus.parse(CloudCacheConfig, args=argv)
-    policy = resolve_policy(cfg, argv)
-    if cfg.dataset.root is not None and not (Path(cfg.dataset.root) / "meta" / "info.json").is_file():
-        raise FileNotFoundError(
-            f"--dataset.root={cfg.dataset.root}: not a LeRobot dataset (no meta/info.json)"
-        )
-    dataset = LeRobotDataset(cfg.dataset.repo_id, root=cfg.dataset.root)
-    step = make_filter_and_fill_step(policy, training=False)
-    out = build_hybrid_cloud_cache(dataset, step, cfg.output_dir, cfg.num_workers)
-    logging.info(f"wrote {out} ({dataset.meta.total_frames} frames)")
-
-
-if __name__ == "__main__":
-    main()

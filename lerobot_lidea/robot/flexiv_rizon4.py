@@ -22,6 +22,7 @@ from lerobot.robots import Robot
 from lerobot.utils.decorators import check_if_already_connected, check_if_not_connected
 
 from lerobot_lidea.dataset.raw_arm_layout import TCP_NAMES, extrinsics_names, intrinsics_names
+from lerobot_lidea.geometry.robot_model import robot_model
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
 from lerobot_lidea.robot.backends.base import (
     ArmBackend,
@@ -46,7 +47,6 @@ from lerobot_lidea.robot.features import (
     raw_state_names,
 )
 from lerobot_lidea.robot.hand_eye import HandEyeConfig, run_hand_eye
-from lerobot_lidea.robot.kinematics import TcpForwardKinematics
 from lerobot_lidea.robot.safety import ActionSafetyFilter, JointCommand, StepLimits, TcpCommand, WorkspaceBox
 from lerobot_lidea.robot.watchdog import CommandWatchdog, require_fresh
 
@@ -65,7 +65,7 @@ class FlexivRizon4(Robot):
         self.camera_calibration = RobotCalibration()
         super().__init__(config)
         self.config = config
-        self.kinematics = TcpForwardKinematics()
+        self.kinematics = robot_model()
         self.arm, self.gripper, self.cameras = self._make_backends(config)
         self._camera_K: dict[str, np.ndarray] = {}
         self._camera_T: dict[str, np.ndarray] = {}

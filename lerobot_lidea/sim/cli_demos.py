@@ -12,6 +12,7 @@ reports the per-stage success (the evaluation behind docs/sim.md). Episode i use
 """
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,15 +21,15 @@ from lerobot.configs import parser
 from tqdm import tqdm
 
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.dataset.chunk_writer import ChunkWriter
 from lerobot_lidea.sim.experts import ScriptedExpert
 from lerobot_lidea.sim.recording import (
     EpisodeResult,
-    Shard,
-    create_dataset,
+    SimJob,
+    dataset_settings,
     observation_to_frame,
-    plan_shards,
     stage_summary,
-    write_sharded_dataset,
+    write_sim_dataset,
 )
 from lerobot_lidea.sim.scene import parse_embodiment
 from lerobot_lidea.sim.tasks import make_task
@@ -108,7 +109,7 @@ def run_demo_episode(env, episode_index: int, seed: int, on_frame=None) -> Episo
         next_observation, _, _, _, info = env.step(action)
         if on_frame is not None:
             recorded_action = next_observation["agent_pos"] if human else action
-            on_frame(observation_to_frame(observation, recorded_action, env.task_description))
+            on_frame(observation_to_frame(observation, recorded_action))
         num_frames += 1
         observation = next_observation
         settle = settle + 1 if expert.done else 0
@@ -117,29 +118,21 @@ def run_demo_episode(env, episode_index: int, seed: int, on_frame=None) -> Episo
     return EpisodeResult(episode_index, seed, [bool(s) for s in info["stages"]], num_frames, kept=False)
 
 
-def write_demo_shard(cfg: SimDemosConfig, shard: Shard, repo_id: str, root: Path) -> list[EpisodeResult]:
+def write_demo_shard(cfg: SimDemosConfig, episode_indices: Sequence[int], root: Path) -> list[EpisodeResult]:
     """Record a shard's episodes into a dataset at ``root`` (created at the first kept episode)."""
     env = make_demo_env(cfg)
-    dataset = None
+    features = contract.demo_features(cfg.image_height, cfg.image_width, use_videos=cfg.use_videos)
     results = []
     try:
-        for episode_index in shard.episode_indices:
-            buffer: list[dict] = []
-            result = run_demo_episode(env, episode_index, cfg.seed + episode_index, buffer.append)
-            result.kept = result.success or cfg.keep_failed
-            if result.kept:
-                if dataset is None:
-                    features = contract.demo_features(
-                        cfg.image_height, cfg.image_width, use_videos=cfg.use_videos
-                    )
-                    dataset = create_dataset(repo_id, root, features, cfg.use_videos)
-                for frame in buffer:
-                    dataset.add_frame(frame)
-                dataset.save_episode()
-            results.append(result)
+        with ChunkWriter(root, dataset_settings(cfg.repo_id, features, cfg.use_videos)) as writer:
+            for episode_index in episode_indices:
+                buffer: list[dict] = []
+                result = run_demo_episode(env, episode_index, cfg.seed + episode_index, buffer.append)
+                result.kept = result.success or cfg.keep_failed
+                if result.kept:
+                    writer.write_episode(buffer, env.task_description)
+                results.append(result)
     finally:
-        if dataset is not None:
-            dataset.finalize()
         env.close()
     return results
 
@@ -162,15 +155,14 @@ def main(cfg: SimDemosConfig) -> None:
     logging.basicConfig(level=logging.INFO)
     stage_names = make_task(cfg.task).stage_names
     if cfg.render:
-        results = write_sharded_dataset(
-            write_demo_shard,
+        job = SimJob(
             cfg,
-            cfg.repo_id,
-            Path(cfg.root),
-            plan_shards(cfg.num_episodes, cfg.episodes_per_shard),
-            cfg.num_workers,
-            description=f"{cfg.task}/{cfg.embodiment} demos",
+            cfg.num_episodes,
+            cfg.episodes_per_shard,
+            write_demo_shard,
+            f"{cfg.task}/{cfg.embodiment} demos",
         )
+        results = write_sim_dataset(job, Path(cfg.root), cfg.num_workers)
         print(f"wrote {sum(r.kept for r in results)} episodes to {cfg.root}")
     else:
         results = evaluate_experts(cfg)

@@ -13,6 +13,7 @@ i uses seed ``seed + i``, so the output only depends on the arguments, not on th
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,16 +21,12 @@ import numpy as np
 from lerobot.configs import parser
 
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.dataset.chunk_writer import ChunkWriter
+from lerobot_lidea.dataset.frames import pair_frame
 from lerobot_lidea.sim.camera import D415Config
 from lerobot_lidea.sim.experts import ScriptedExpert
 from lerobot_lidea.sim.pairs import render_stage1_pair, render_stage2_pair
-from lerobot_lidea.sim.recording import (
-    EpisodeResult,
-    Shard,
-    create_dataset,
-    plan_shards,
-    write_sharded_dataset,
-)
+from lerobot_lidea.sim.recording import EpisodeResult, SimJob, dataset_settings, write_sim_dataset
 from lerobot_lidea.sim.scene import SimConfig, TabletopSim
 from lerobot_lidea.sim.tasks import StageTracker, make_task
 from lerobot_lidea.utils.cli import command
@@ -108,7 +105,8 @@ def record_pair_sequence(sim: TabletopSim, cfg: SimPairsConfig, seed: int, on_pa
     return list(stages.reached)
 
 
-def write_pair_shard(cfg: SimPairsConfig, shard: Shard, repo_id: str, root: Path) -> list[EpisodeResult]:
+def write_pair_shard(cfg: SimPairsConfig, sequences: Sequence[int], root: Path) -> list[EpisodeResult]:
+    """Record a shard's pair sequences into a dataset at ``root``, one episode each."""
     camera = D415Config(width=cfg.image_width, height=cfg.image_height)
     sim = TabletopSim(make_task(cfg.task), SimConfig(camera=camera))
     first_key, second_key = cfg.pair_keys
@@ -119,32 +117,27 @@ def write_pair_shard(cfg: SimPairsConfig, shard: Shard, repo_id: str, root: Path
         use_videos=cfg.use_videos,
         with_robot=cfg.real_like_robot,
     )
-    dataset = create_dataset(repo_id, root, features, cfg.use_videos)
     results = []
     try:
-        for sequence in shard.episode_indices:
-            frames = []
-            frames_wanted = min(cfg.frames_per_sequence, cfg.num_frames - sequence * cfg.frames_per_sequence)
-            seed = cfg.seed + sequence
+        with ChunkWriter(root, dataset_settings(cfg.repo_id, features, cfg.use_videos)) as writer:
+            for sequence in sequences:
+                frames = []
+                frames_wanted = min(
+                    cfg.frames_per_sequence, cfg.num_frames - sequence * cfg.frames_per_sequence
+                )
+                seed = cfg.seed + sequence
 
-            def add(pair, frames=frames, frames_wanted=frames_wanted):
-                if len(frames) < frames_wanted:
-                    frame = {
-                        first_key: pair.first,
-                        second_key: pair.second,
-                        contract.ROI_BOX_KEY: pair.roi_box,
-                    }
-                    if pair.real_like_robot is not None:
-                        frame[contract.PAIR_ROBOT_KEY] = pair.real_like_robot
-                    frames.append(frame)
+                def add(pair, frames=frames, frames_wanted=frames_wanted):
+                    if len(frames) < frames_wanted:
+                        images = {first_key: pair.first, second_key: pair.second}
+                        if pair.real_like_robot is not None:
+                            images[contract.PAIR_ROBOT_KEY] = pair.real_like_robot
+                        frames.append(pair_frame(images, pair.roi_box))
 
-            stages = record_pair_sequence(sim, cfg, seed, add)
-            for frame in frames:
-                dataset.add_frame({**frame, "task": sim.task.description})
-            dataset.save_episode()
-            results.append(EpisodeResult(sequence, seed, stages, len(frames), kept=True))
+                stages = record_pair_sequence(sim, cfg, seed, add)
+                writer.write_episode(frames, sim.task.description)
+                results.append(EpisodeResult(sequence, seed, stages, len(frames), kept=True))
     finally:
-        dataset.finalize()
         sim.close()
     return results
 
@@ -154,15 +147,14 @@ def write_pair_shard(cfg: SimPairsConfig, shard: Shard, repo_id: str, root: Path
 def main(cfg: SimPairsConfig) -> None:
     logging.basicConfig(level=logging.INFO)
     num_sequences = math.ceil(cfg.num_frames / cfg.frames_per_sequence)
-    results = write_sharded_dataset(
-        write_pair_shard,
+    job = SimJob(
         cfg,
-        cfg.repo_id,
-        Path(cfg.root),
-        plan_shards(num_sequences, cfg.sequences_per_shard),
-        cfg.num_workers,
-        description=f"stage-{cfg.stage} {cfg.task} pair sequences",
+        num_sequences,
+        cfg.sequences_per_shard,
+        write_pair_shard,
+        f"stage-{cfg.stage} {cfg.task} pair sequences",
     )
+    results = write_sim_dataset(job, Path(cfg.root), cfg.num_workers)
     print(
         f"wrote {sum(r.num_frames for r in results)} stage-{cfg.stage} pairs in {len(results)} sequences "
         f"to {cfg.root}"

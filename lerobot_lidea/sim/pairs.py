@@ -17,35 +17,25 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 from dataclasses import dataclass
-from functools import cache
 
 import mujoco
 import numpy as np
 
 from lerobot_lidea.dataset.contract import Embodiment
-from lerobot_lidea.geometry import fit_gripper_to_hand
-from lerobot_lidea.geometry.gripper_template import PAD_SIZE, GripperTemplate
+from lerobot_lidea.geometry import fit_gripper_to_hand, roi
 from lerobot_lidea.sim.appearance import RenderStyle, real_camera_response
-from lerobot_lidea.sim.robot import width_to_finger_target
-from lerobot_lidea.sim.scene import TabletopSim
-
-ROI_MARGIN_PX = 8.0
-ROI_OBJECT_REACH_M = 0.12
-
-
-@cache
-def _gripper_template() -> GripperTemplate:
-    return GripperTemplate()
+from lerobot_lidea.sim.scene import ROBOT_PREFIX, TabletopSim
 
 
 @dataclass
 class PseudoRobotPose:
-    """Where the pseudo-robot was posed: the fitted gripper and the arm's IK solution."""
+    """Where the pseudo-robot was posed: the fitted gripper, the arm's IK solution and its TCP error."""
 
     T_base_tcp: np.ndarray
     opening: float
     joints: np.ndarray
-    ik_residual: float
+    ik_position_error_m: float
+    ik_rotation_error_rad: float
 
 
 @contextlib.contextmanager
@@ -56,38 +46,23 @@ def pseudo_robot(
     saved_state = sim.get_state()
     saved_embodiment = sim.embodiment
     q_start = sim.joint_positions() if q_start is None else q_start
-    joints, residual = sim.controller.solve_ik(T_base_tcp, q_start)
+    ik = sim.controller.solve(T_base_tcp, q_start)
     try:
-        sim.data.qpos[sim.robot.qpos] = joints
-        sim.data.qpos[sim.robot.finger_qpos] = width_to_finger_target(opening)
+        sim.robot_model.pose(sim.model, sim.data, ik.joints, opening, prefix=ROBOT_PREFIX)
         mujoco.mj_forward(sim.model, sim.data)
         sim.set_visible(robot=True, hand=False)
-        yield PseudoRobotPose(T_base_tcp, opening, joints, residual)
+        yield PseudoRobotPose(T_base_tcp, opening, ik.joints, ik.position_error_m, ik.rotation_error_rad)
     finally:
         sim.set_state(saved_state)
         sim.set_embodiment(saved_embodiment)
 
 
-def roi_box(
-    sim: TabletopSim, T_base_tcp: np.ndarray, opening: float, margin_px: float = ROI_MARGIN_PX
-) -> np.ndarray:
-    """[x_min, y_min, x_max, y_max] pixels around the gripper pads and the nearest interacted object."""
-    half = np.asarray(PAD_SIZE) / 2
-    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
-    pads_tcp = np.concatenate([corners + center for center in _gripper_template().pad_centers(opening)])
-    points = pads_tcp @ T_base_tcp[:3, :3].T + T_base_tcp[:3, 3]
-    nearest, nearest_distance = None, ROI_OBJECT_REACH_M
-    for body_name in sim.task.interaction_bodies:
-        body_corners = _body_box_corners(sim, sim.body_id(body_name))
-        distance = np.linalg.norm(body_corners - T_base_tcp[:3, 3], axis=1).min()
-        if distance < nearest_distance:
-            nearest, nearest_distance = body_corners, distance
-    if nearest is not None:
-        points = np.concatenate([points, nearest])
-    uv = sim.camera.project(points)
-    low = np.clip(uv.min(axis=0) - margin_px, 0, [sim.camera.width - 1, sim.camera.height - 1])
-    high = np.clip(uv.max(axis=0) + margin_px, 0, [sim.camera.width - 1, sim.camera.height - 1])
-    return np.r_[low, high].astype(np.float32)
+def roi_box(sim: TabletopSim, T_base_tcp: np.ndarray, opening: float) -> np.ndarray:
+    """The RoInt box (:func:`lerobot_lidea.geometry.roi.roi_box`) of the gripper pads at ``T_base_tcp`` and
+    the nearest interacted object within reach."""
+    objects = (_body_box_corners(sim, sim.body_id(name)) for name in sim.task.interaction_bodies)
+    nearest = roi.nearest_object_corners(objects, T_base_tcp[:3, 3])
+    return roi.roi_box(sim.camera, T_base_tcp, opening, nearest)
 
 
 def _body_box_corners(sim: TabletopSim, body_id: int) -> np.ndarray:

@@ -1,30 +1,28 @@
 """The Rizon 4 + Robotiq 2F-85 in MuJoCo: compiled from the project URDF, actuated, and driven by TCP targets.
 
-MuJoCo compiles the URDF itself (static links kept so ``flange``/``tcp`` exist); this module adds what a URDF
-cannot carry: gravity compensation (the real arm's controller does it), joint damping/armature, stiff joint
-position servos, the gripper's position servo with a force limit and the 2F-85's finger speed, high-friction
-pads, a ``tcp`` site, and collision bits (the arm touches objects and the table, never itself).
+MuJoCo compiles the URDF itself (``geometry.robot_model.urdf_mjspec``: static links kept so ``flange`` and
+``tcp`` exist); this module adds what a URDF cannot carry: gravity compensation (the real arm's controller
+does it), joint damping/armature, stiff joint position servos, the gripper's position servo with a force
+limit and the 2F-85's finger speed, high-friction pads, a ``tcp`` site, and collision bits (the arm touches
+objects and the table, never itself).
 
-Control: :class:`TcpController` turns an absolute TCP target (pose in the base frame + opening width) into
-joint targets by damped-least-squares IK on MuJoCo's own Jacobian (with a null-space pull towards the home
-posture), and interpolates the servo set-points over the physics substeps of one control period.
+Control: :class:`TcpController` (a ``geometry.robot_model.TcpIK``) turns an absolute TCP target (pose in the
+base frame + opening width) into joint targets by damped-least-squares IK on MuJoCo's own Jacobian (with a
+null-space pull towards the home posture), and interpolates the servo set-points over the physics substeps of
+one control period.
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, HOME_JOINTS_DEG, JOINT_NAMES
+from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, HOME_JOINTS_DEG
+from lerobot_lidea.geometry.robot_model import FINGER_JOINT, TCP_LINK, IKResult, RobotModel, urdf_mjspec
 
-DEFAULT_URDF = Path(__file__).resolve().parent.parent / "assets" / "rizon4_2f85.urdf"
 HOME_JOINTS_RAD = np.deg2rad(HOME_JOINTS_DEG)
-FINGER_JOINT = "finger_joint"
-TCP_BODY = "tcp"
 PAD_FRICTION = (1.5, 0.02, 0.002)
 JOINT_KP = (4000.0, 4000.0, 2500.0, 2500.0, 1200.0, 1200.0, 800.0)
 GRIPPER_KP = 1500.0
@@ -32,22 +30,10 @@ GRIPPER_FORCE_N = 60.0
 GRIPPER_FINGER_SPEED_MPS = 0.075  # each finger: 150 mm/s opening speed
 
 
-def robot_spec(urdf_path: str | Path, group: int, contype: int) -> mujoco.MjSpec:
-    """MjSpec of the arm + gripper from the URDF, with servos, friction, collision bits and a ``tcp`` site."""
-    urdf_path = Path(urdf_path)
-    if not urdf_path.is_file():
-        raise FileNotFoundError(f"robot URDF not found: {urdf_path}")
-    text = urdf_path.read_text()
-    # Keep static links (flange, gripper_base, tcp) as bodies: the TCP site needs its own frame.
-    text, count = re.subn(
-        r"(<robot\b[^>]*>)",
-        r'\1<mujoco><compiler fusestatic="false" discardvisual="true"/></mujoco>',
-        text,
-        count=1,
-    )
-    if count != 1:
-        raise ValueError(f"{urdf_path} has no <robot> element")
-    spec = mujoco.MjSpec.from_string(text)
+def robot_spec(robot: RobotModel, group: int, contype: int) -> mujoco.MjSpec:
+    """MjSpec of the arm + gripper (collision geoms only), with servos, friction, collision bits and a
+    ``tcp`` site."""
+    spec = urdf_mjspec(robot.urdf_path, visual=False)
     for body in spec.bodies[1:]:
         body.gravcomp = 1.0
     for geom in spec.geoms:
@@ -58,7 +44,7 @@ def robot_spec(urdf_path: str | Path, group: int, contype: int) -> mujoco.MjSpec
         for geom in spec.body(body_name).geoms:
             geom.friction = PAD_FRICTION
             geom.condim = 4
-    for joint_name, kp in zip(JOINT_NAMES, JOINT_KP, strict=True):
+    for joint_name, kp in zip(robot.joint_names, JOINT_KP, strict=True):
         joint = spec.joint(joint_name)
         joint.damping = [2.0, 0.0, 0.0]
         joint.armature = 0.1
@@ -66,7 +52,7 @@ def robot_spec(urdf_path: str | Path, group: int, contype: int) -> mujoco.MjSpec
         actuator.set_to_position(kp=kp, dampratio=1.0)
         actuator.ctrlrange = joint.range
         actuator.ctrllimited = True
-    for finger in (FINGER_JOINT, "right_finger_joint"):
+    for finger in robot.gripper_joints:
         spec.joint(finger).damping = [5.0, 0.0, 0.0]
         spec.joint(finger).armature = 0.01
     gripper = spec.add_actuator(name="gripper", target=FINGER_JOINT, trntype=mujoco.mjtTrn.mjTRN_JOINT)
@@ -75,7 +61,7 @@ def robot_spec(urdf_path: str | Path, group: int, contype: int) -> mujoco.MjSpec
     gripper.ctrllimited = True
     gripper.forcerange = [-GRIPPER_FORCE_N, GRIPPER_FORCE_N]
     gripper.forcelimited = True
-    spec.body(TCP_BODY).add_site(name=TCP_BODY)
+    spec.body(TCP_LINK).add_site(name=TCP_LINK)
     return spec
 
 
@@ -102,15 +88,14 @@ class RobotIndices:
     geom_ids: np.ndarray
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel, prefix: str) -> RobotIndices:
+    def from_model(cls, model: mujoco.MjModel, prefix: str, robot: RobotModel) -> RobotIndices:
         joint_ids = [
-            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + name) for name in JOINT_NAMES
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + name) for name in robot.joint_names
         ]
         if min(joint_ids) < 0:
-            raise ValueError(f"model lacks the arm joints {[prefix + n for n in JOINT_NAMES]}")
+            raise ValueError(f"model lacks the arm joints {[prefix + n for n in robot.joint_names]}")
         fingers = [
-            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + n)
-            for n in (FINGER_JOINT, "right_finger_joint")
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + n) for n in robot.gripper_joints
         ]
         body_names = [model.body(b).name for b in range(model.nbody)]
         arm_bodies = [b for b, name in enumerate(body_names) if name.startswith(prefix)]
@@ -119,11 +104,14 @@ class RobotIndices:
             qpos=model.jnt_qposadr[joint_ids],
             dof=model.jnt_dofadr[joint_ids],
             actuators=np.array(
-                [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + n) for n in JOINT_NAMES]
+                [
+                    mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + name)
+                    for name in robot.joint_names
+                ]
             ),
             gripper_actuator=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + "gripper"),
             finger_qpos=model.jnt_qposadr[fingers],
-            tcp_site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, prefix + TCP_BODY),
+            tcp_site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, prefix + TCP_LINK),
             joint_range=model.jnt_range[joint_ids].copy(),
             geom_ids=geom_ids,
         )
@@ -150,13 +138,12 @@ class TcpController:
         T[:3, 3] = data.site_xpos[self.indices.tcp_site]
         return T
 
-    def solve_ik(
-        self, T_base_tcp: np.ndarray, q_start: np.ndarray, tolerance: float = 1e-4
-    ) -> tuple[np.ndarray, float]:
-        """Joint angles reaching ``T_base_tcp`` from ``q_start``; returns (q, final pose error norm)."""
+    def solve(self, T_base_tcp: np.ndarray, q_start: np.ndarray, tolerance: float = 1e-4) -> IKResult:
+        """Joint angles reaching ``T_base_tcp`` from ``q_start``, with the TCP error of the last evaluated
+        iterate (the iteration stops when ``|[dp, 0.2 m/rad * dr]| < tolerance``)."""
         idx, scratch = self.indices, self._scratch
         q = np.clip(np.asarray(q_start, dtype=float).copy(), idx.joint_range[:, 0], idx.joint_range[:, 1])
-        error_norm = np.inf
+        position_error = rotation_error = np.full(3, np.inf)
         for _ in range(self.max_iterations):
             scratch.qpos[idx.qpos] = q
             mujoco.mj_kinematics(self.model, scratch)
@@ -176,9 +163,4 @@ class TcpController:
             null_space = np.eye(len(q)) - np.linalg.pinv(J) @ J
             dq += null_space @ (0.1 * (HOME_JOINTS_RAD - q))
             q = np.clip(q + dq, idx.joint_range[:, 0], idx.joint_range[:, 1])
-        return q, error_norm
-
-
-def width_to_finger_target(width: float) -> float:
-    """Opening width (m) -> ``finger_joint`` set-point (each pad's displacement from the centre line)."""
-    return float(np.clip(width, 0.0, GRIPPER_STROKE_M)) / 2
+        return IKResult(q, float(np.linalg.norm(position_error)), float(np.linalg.norm(rotation_error)))

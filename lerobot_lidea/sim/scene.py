@@ -21,18 +21,12 @@ from scipy.spatial.transform import Rotation, Slerp
 from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, Embodiment
 from lerobot_lidea.geometry import fit_gripper_to_hand
 from lerobot_lidea.geometry.camera import PinholeCamera, add_camera_to_spec
+from lerobot_lidea.geometry.robot_model import IKResult, default_urdf_path, robot_model
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector, tcp_vector_to_pose
 from lerobot_lidea.sim.appearance import SceneAppearance, add_scene_materials
 from lerobot_lidea.sim.camera import D415Config, d415_camera, d415_depth_artifacts
 from lerobot_lidea.sim.hand import INDEX_TIP, THUMB_TIP, TIP_RADIUS_M, HandRig, HandSkeleton, add_hand_to_spec
-from lerobot_lidea.sim.robot import (
-    DEFAULT_URDF,
-    HOME_JOINTS_RAD,
-    RobotIndices,
-    TcpController,
-    robot_spec,
-    width_to_finger_target,
-)
+from lerobot_lidea.sim.robot import HOME_JOINTS_RAD, RobotIndices, TcpController, robot_spec
 
 CAMERA_NAME = "front"
 GROUP_SCENE, GROUP_ROBOT, GROUP_HAND = 0, 1, 2
@@ -64,7 +58,7 @@ class SimConfig:
     camera: D415Config = field(default_factory=D415Config)
     timestep: float = 0.002
     control_fps: int = 10
-    urdf_path: str = str(DEFAULT_URDF)
+    urdf_path: str = str(default_urdf_path())
     # Where the human demonstrator's shoulder is (they stand at the robot's left): the forearm points there.
     shoulder_position: tuple[float, float, float] = (0.42, 0.62, 0.42)
 
@@ -143,6 +137,7 @@ class TabletopSim:
         self.config = config or SimConfig()
         self.camera: PinholeCamera = d415_camera(self.config.camera)
         self.skeleton = default_hand_skeleton()
+        self.robot_model = robot_model(self.config.urdf_path)
         spec = mujoco.MjSpec()
         spec.compiler.degree = False
         spec.option.timestep = self.config.timestep
@@ -153,7 +148,7 @@ class TabletopSim:
         _add_table_and_lights(spec)
         add_camera_to_spec(spec, self.camera, CAMERA_NAME)
         spec.attach(
-            robot_spec(self.config.urdf_path, group=GROUP_ROBOT, contype=CONTYPE_ROBOT),
+            robot_spec(self.robot_model, group=GROUP_ROBOT, contype=CONTYPE_ROBOT),
             prefix=ROBOT_PREFIX,
             frame=spec.worldbody.add_frame(),
         )
@@ -171,7 +166,7 @@ class TabletopSim:
             weld.solref = [0.01, 1.0]
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
-        self.robot = RobotIndices.from_model(self.model, ROBOT_PREFIX)
+        self.robot = RobotIndices.from_model(self.model, ROBOT_PREFIX, self.robot_model)
         self.controller = TcpController(self.model, self.robot)
         self.hand = HandRig(self.model, self.skeleton, hand_bodies, self.config.shoulder_position)
         self.grasp_welds = {
@@ -205,8 +200,8 @@ class TabletopSim:
         self.data.qpos[self.robot.qpos] = HOME_JOINTS_RAD
         self.data.ctrl[self.robot.actuators] = HOME_JOINTS_RAD
         open_width = 0.085
-        self.data.qpos[self.robot.finger_qpos] = width_to_finger_target(open_width)
-        self.data.ctrl[self.robot.gripper_actuator] = width_to_finger_target(open_width)
+        self.data.qpos[self.robot.finger_qpos] = self.robot_model.finger_target(open_width)
+        self.data.ctrl[self.robot.gripper_actuator] = self.robot_model.finger_target(open_width)
         self.set_embodiment(embodiment)
         self.appearance.randomize(rng)
         self.task.reset(self, rng, ood)
@@ -251,11 +246,12 @@ class TabletopSim:
 
     # ------------------------------------------------------------------ control
 
-    def step_robot(self, T_base_tcp: np.ndarray, width: float) -> float:
-        """One control period towards an absolute TCP target; returns the IK residual."""
+    def step_robot(self, T_base_tcp: np.ndarray, width: float) -> IKResult:
+        """One control period towards an absolute TCP target; returns the IK solution of the target."""
         q_start = self.data.ctrl[self.robot.actuators].copy()
-        q_goal, residual = self.controller.solve_ik(T_base_tcp, q_start)
-        finger_goal = width_to_finger_target(width)
+        solution = self.controller.solve(T_base_tcp, q_start)
+        q_goal = solution.joints
+        finger_goal = self.robot_model.finger_target(width)
         max_finger_step = 0.075 * self.model.opt.timestep
         for i in range(1, self.n_substeps + 1):
             self.data.ctrl[self.robot.actuators] = q_start + (q_goal - q_start) * i / self.n_substeps
@@ -264,7 +260,7 @@ class TabletopSim:
                 finger_goal - finger, -max_finger_step, max_finger_step
             )
             mujoco.mj_step(self.model, self.data)
-        return residual
+        return solution
 
     def step_hand(self, T_base_tcp: np.ndarray, opening: float) -> None:
         """One control period moving the kinematic hand to a virtual-gripper target (with grasp assist)."""

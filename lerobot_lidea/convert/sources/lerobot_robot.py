@@ -27,8 +27,8 @@ from lerobot_lidea.convert.sources.base import EpisodeSpec, OpenEpisode, OutputK
 from lerobot_lidea.convert.sources.common import require_key
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.raw_arm_layout import joint_action_names, split_raw_state
+from lerobot_lidea.geometry.robot_model import robot_model
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
-from lerobot_lidea.robot.kinematics import TcpForwardKinematics
 
 JOINT_ACTION_NAMES = joint_action_names(contract.JOINT_NAMES)
 
@@ -56,7 +56,6 @@ class RobotRecordingSource(Source):
     def __init__(self, config: RobotRecordingConfig):
         super().__init__(config)
         self.dataset = SourceDataset(config.src_repo_id, Path(config.src))
-        self._kinematics = None
 
     @property
     def native_fps(self) -> float:
@@ -96,9 +95,7 @@ class RobotRecordingSource(Source):
         if action.shape == (contract.STATE_DIM,):
             return action
         if names == JOINT_ACTION_NAMES:
-            if self._kinematics is None:
-                self._kinematics = TcpForwardKinematics(self.config.urdf)
-            T_base_tcp = self._kinematics.tcp_pose(action[: contract.NUM_JOINTS])
+            T_base_tcp = robot_model(self.config.urdf).tcp_pose(action[: contract.NUM_JOINTS])
             return pose_to_tcp_vector(T_base_tcp, action[contract.NUM_JOINTS])
         raise BadInputError(self.config.src, "action", f"unknown action layout {names}", Scope.EPISODE)
 

@@ -21,7 +21,6 @@ from lerobot_lidea.robot.backends.base import ArmState, CartesianMotionLimits, J
 from lerobot_lidea.robot.cameras import SimD415CameraConfig
 from lerobot_lidea.robot.errors import ArmConnectionLostError, FlexivRobotError
 from lerobot_lidea.sim.camera import D415Config
-from lerobot_lidea.sim.robot import width_to_finger_target
 from lerobot_lidea.sim.scene import Embodiment, SimConfig, TabletopSim
 from lerobot_lidea.sim.tasks import make_task
 
@@ -80,7 +79,7 @@ class SimScene:
             sim = self.require()
             actuators, gripper = sim.robot.actuators, sim.robot.gripper_actuator
             q_start = sim.data.ctrl[actuators].copy()
-            finger_goal = width_to_finger_target(self.width_target)
+            finger_goal = sim.robot_model.finger_target(self.width_target)
             for i in range(1, sim.n_substeps + 1):
                 sim.data.ctrl[actuators] = q_start + (joint_positions - q_start) * i / sim.n_substeps
                 sim.data.ctrl[gripper] = finger_goal

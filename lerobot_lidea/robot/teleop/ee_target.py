@@ -36,9 +36,9 @@ class EndEffectorTeleopConfig(TeleoperatorConfig):
 
 
 def home_tcp_pose(home_joints_deg: tuple[float, ...]) -> np.ndarray:
-    from lerobot_lidea.robot.kinematics import TcpForwardKinematics  # pytorch-kinematics: only when used
+    from lerobot_lidea.geometry.robot_model import robot_model  # pytorch-kinematics: only when used
 
-    return TcpForwardKinematics().tcp_pose(np.deg2rad(home_joints_deg))
+    return robot_model().tcp_pose(np.deg2rad(home_joints_deg))
 
 
 class EndEffectorTarget:

@@ -1,9 +1,10 @@
-"""LeRobot writing for every converter: one small dataset per chunk of episodes, merged by
-``aggregate_datasets``.
+"""LeRobot writing for every sharded job (the simulator's demos and pairs, every converter): one small dataset
+per chunk of episodes, merged by ``aggregate_datasets``.
 
-A chunk is written as a complete, finalized LeRobotDataset in a temporary directory which the pipeline renames
-into place only once it is whole, so a killed conversion leaves either finished chunks or ``*.tmp``
-directories that the next run deletes. An episode that fails half-way is dropped from its chunk's buffer.
+A chunk is written as a complete, finalized LeRobotDataset in a temporary directory which
+:mod:`lerobot_lidea.dataset.sharded_writer` renames into place only once it is whole, so a killed job leaves
+either finished chunks or ``*.tmp`` directories that the next run deletes. An episode that fails half-way is
+dropped from its chunk's buffer.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import numpy as np
 from lerobot.datasets.aggregate import aggregate_datasets
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from lerobot_lidea.convert.fs import link_tree
 from lerobot_lidea.dataset.contract import ROBOT_TYPE
+from lerobot_lidea.dataset.files import link_tree
 
 
 @dataclass
