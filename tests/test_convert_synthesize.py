@@ -11,12 +11,13 @@ from fixtures_datasets import assert_contract_valid, read_episodes
 from lerobot_lidea.convert import hpp_layout
 from lerobot_lidea.convert.cli import main as convert_main
 from lerobot_lidea.convert.cli_synthesize import synthesize
-from lerobot_lidea.convert.ik import HOME_JOINTS_RAD, ArmIK
+from lerobot_lidea.convert.ik import ArmIK
 from lerobot_lidea.convert.inpaint import OpenCVInpainter, PythonInpainterConfig
 from lerobot_lidea.convert.placement import PlacementConfig
 from lerobot_lidea.convert.render_robot import RobotRenderer, composite
 from lerobot_lidea.convert.synthesis_config import SynthesizeConfig
 from lerobot_lidea.dataset import contract
+from lerobot_lidea.dataset.contract import HOME_JOINTS_RAD
 from lerobot_lidea.geometry.camera import project_points
 from lerobot_lidea.geometry.hand_fit import fit_gripper_to_hand_sequence
 from lerobot_lidea.geometry.robot_model import robotiq_knuckle_angle

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import lerobot_lidea
-from lerobot_lidea.convert.ik import HOME_JOINTS_RAD, ArmIK
-from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, JOINT_NAMES
+from lerobot_lidea.convert.ik import ArmIK
+from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, HOME_JOINTS_RAD, JOINT_NAMES
 from lerobot_lidea.geometry.robot_filter import RobotFilter
 from lerobot_lidea.geometry.robot_model import (
     FINGER_JOINT,

@@ -13,10 +13,8 @@ import numpy as np
 import pytorch_kinematics as pk
 import torch
 
-from lerobot_lidea.dataset.contract import HOME_JOINTS_DEG
+from lerobot_lidea.dataset.contract import HOME_JOINTS_RAD
 from lerobot_lidea.geometry.robot_model import IKResult, robot_model
-
-HOME_JOINTS_RAD = np.deg2rad(HOME_JOINTS_DEG)
 
 
 class ArmIK:

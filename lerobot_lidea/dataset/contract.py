@@ -25,6 +25,7 @@ NUM_HAND_KEYPOINTS = 21
 GRIPPER_STROKE_M = 0.085
 # Rizon 4 home configuration (degrees): the flange is at (0.687, -0.113, 0.327) m pointing down.
 HOME_JOINTS_DEG = (0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0)
+HOME_JOINTS_RAD = np.deg2rad(HOME_JOINTS_DEG)
 # Depth is stored as uint16 millimetres (LeRobot's depth convention), 0 = no measurement.
 MM_PER_M = 1000.0
 MAX_DEPTH_MM = int(np.iinfo(np.uint16).max)

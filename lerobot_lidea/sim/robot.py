@@ -19,10 +19,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, HOME_JOINTS_DEG
+from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, HOME_JOINTS_RAD
 from lerobot_lidea.geometry.robot_model import FINGER_JOINT, TCP_LINK, IKResult, RobotModel, urdf_mjspec
 
-HOME_JOINTS_RAD = np.deg2rad(HOME_JOINTS_DEG)
 PAD_FRICTION = (1.5, 0.02, 0.002)
 JOINT_KP = (4000.0, 4000.0, 2500.0, 2500.0, 1200.0, 1200.0, 800.0)
 GRIPPER_KP = 1500.0

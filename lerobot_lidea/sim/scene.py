@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, Embodiment
+from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, HOME_JOINTS_RAD, Embodiment
 from lerobot_lidea.geometry import fit_gripper_to_hand
 from lerobot_lidea.geometry.camera import PinholeCamera, add_camera_to_spec
 from lerobot_lidea.geometry.robot_model import IKResult, default_urdf_path, robot_model
@@ -26,7 +26,7 @@ from lerobot_lidea.geometry.rotations import pose_to_tcp_vector, tcp_vector_to_p
 from lerobot_lidea.sim.appearance import SceneAppearance, add_scene_materials
 from lerobot_lidea.sim.camera import D415Config, d415_camera, d415_depth_artifacts
 from lerobot_lidea.sim.hand import INDEX_TIP, THUMB_TIP, TIP_RADIUS_M, HandRig, HandSkeleton, add_hand_to_spec
-from lerobot_lidea.sim.robot import HOME_JOINTS_RAD, RobotIndices, TcpController, robot_spec
+from lerobot_lidea.sim.robot import RobotIndices, TcpController, robot_spec
 
 CAMERA_NAME = "front"
 GROUP_SCENE, GROUP_ROBOT, GROUP_HAND = 0, 1, 2
