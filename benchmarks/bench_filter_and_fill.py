@@ -78,7 +78,7 @@ def render(width: int, height: int) -> dict[Embodiment, dict]:
             "K": sim.camera.K,
             "T_base_cam": sim.camera.T_base_cam,
             "T_base_tcp": sim.agent_tcp_pose(),
-            "opening": float(np.clip(sim.agent_opening(), 0, 0.085)),
+            "gripper_width": float(np.clip(sim.agent_width(), 0, 0.085)),
             "joints": sim.joint_positions(),
         }
     sim.close()
@@ -120,7 +120,7 @@ def ours(frame: dict, embodiment: Embodiment, robot_filter: RobotFilter, templat
         frame["K"],
         frame["T_base_cam"],
         frame["T_base_tcp"],
-        frame["opening"],
+        frame["gripper_width"],
         embodiment,
         rgb=frame["rgb"],
         joint_positions=frame["joints"],
@@ -142,10 +142,12 @@ def previous(frame: dict, embodiment: Embodiment, robot_filter: RobotFilter, tem
     rows = np.flatnonzero(keep)
     points, colors = voxel_downsample(points.take(rows, axis=0), PARAMS.voxel_size, colors.take(rows, axis=0))
     if embodiment is Embodiment.ROBOT:
-        q = robot_joint_vector(robot_filter, frame["joints"], frame["opening"])
+        q = robot_joint_vector(robot_filter, frame["joints"], frame["gripper_width"])
         rows = np.flatnonzero(~robot_filter.robot_mask(points, q))
         points, colors = points.take(rows, axis=0), colors.take(rows, axis=0)
-    return fill_gripper(points, frame["T_base_tcp"], frame["opening"], template, colors, PARAMS.gripper_color)
+    return fill_gripper(
+        points, frame["T_base_tcp"], frame["gripper_width"], template, colors, PARAMS.gripper_color
+    )
 
 
 def stage_times(
@@ -166,7 +168,7 @@ def stage_times(
         )
 
     voxels = fused().points
-    q = robot_joint_vector(robot_filter, robot["joints"], robot["opening"])
+    q = robot_joint_vector(robot_filter, robot["joints"], robot["gripper_width"])
     return timed(
         {
             "floor": lambda: floor(robot),
@@ -178,7 +180,7 @@ def stage_times(
                 hand_mask_from_array(human["hand_mask"]), PARAMS.hand_dilation_px
             ),
             f"robot filter ({len(voxels)} voxels)": lambda: robot_filter.robot_mask(voxels, q),
-            "fill": lambda: fill_gripper(voxels, robot["T_base_tcp"], robot["opening"], template),
+            "fill": lambda: fill_gripper(voxels, robot["T_base_tcp"], robot["gripper_width"], template),
         },
         repeats,
     )
@@ -211,7 +213,10 @@ class Open3DBaseline:
 
     def robot_distance_scene(self, frame: dict) -> o3d.t.geometry.RaycastingScene:
         self.urdf.update_cfg(
-            {**dict(zip(JOINT_NAMES, frame["joints"], strict=True)), "finger_joint": frame["opening"] / 2}
+            {
+                **dict(zip(JOINT_NAMES, frame["joints"], strict=True)),
+                "finger_joint": frame["gripper_width"] / 2,
+            }
         )
         mesh = self.urdf.collision_scene.to_mesh()
         scene = o3d.t.geometry.RaycastingScene()
@@ -230,7 +235,7 @@ class Open3DBaseline:
         if embodiment is Embodiment.ROBOT:
             distance = self.robot_distance_scene(frame).compute_distance(o3d.core.Tensor(points)).numpy()
             points = points[distance > MARGIN]
-        return fill_gripper(points, frame["T_base_tcp"], frame["opening"], self.template)
+        return fill_gripper(points, frame["T_base_tcp"], frame["gripper_width"], self.template)
 
     def dilated_mask(self, frame: dict) -> np.ndarray:
         import cv2

@@ -35,15 +35,15 @@ def fixture_extrinsics() -> np.ndarray:
     return T
 
 
-def synthetic_hand_keypoints(T_base_tcp: np.ndarray, opening: float) -> np.ndarray:
+def synthetic_hand_keypoints(T_base_tcp: np.ndarray, width: float) -> np.ndarray:
     """(21, 3) hand keypoints whose index/thumb tips sit on the virtual gripper's pad centres."""
     local = np.array([[0.0, 0.0, -0.16]] * contract.NUM_HAND_KEYPOINTS)
     fingers = np.linspace(-0.03, 0.03, 5)
     for finger, y in enumerate(fingers):
         for joint in range(4):
             local[1 + 4 * finger + joint] = [0.01 * finger - 0.02, y, -0.08 + 0.02 * joint]
-    local[8] = [0.0, opening / 2 + 0.004, 0.0]
-    local[4] = [0.0, -opening / 2 - 0.004, 0.0]
+    local[8] = [0.0, width / 2 + 0.004, 0.0]
+    local[4] = [0.0, -width / 2 - 0.004, 0.0]
     local[5], local[9] = [0.0, 0.015, -0.08], [0.0, -0.015, -0.08]
     return local @ T_base_tcp[:3, :3].T + T_base_tcp[:3, 3]
 
@@ -67,17 +67,17 @@ def demo_frame(embodiment: contract.Embodiment, frame: int, height: int, width: 
     """One frame dict for ``LeRobotDataset.add_frame`` with every contract key."""
     rng = np.random.default_rng(frame + 100 * int(embodiment))
     T_base_tcp = _tcp_pose(frame)
-    opening = 0.06 - 0.01 * frame
+    gripper_width = 0.06 - 0.01 * frame
     mask = np.zeros((height, width, 1), dtype=np.uint8)
     joints = np.zeros(contract.NUM_JOINTS)
     keypoints = np.zeros((contract.NUM_HAND_KEYPOINTS, 3))
     if embodiment is contract.Embodiment.ROBOT:
         joints = HOME_JOINTS_RAD + 0.05 * frame
     else:
-        keypoints = synthetic_hand_keypoints(T_base_tcp, opening)
-        T_base_tcp, opening = fit_gripper_to_hand(keypoints)
+        keypoints = synthetic_hand_keypoints(T_base_tcp, gripper_width)
+        T_base_tcp, gripper_width = fit_gripper_to_hand(keypoints)
         mask[height // 3 : height // 2, width // 3 : width // 2] = 255
-    state = pose_to_tcp_vector(T_base_tcp, opening)
+    state = pose_to_tcp_vector(T_base_tcp, gripper_width)
     camera = contract.DEFAULT_CAMERA
     return {
         contract.rgb_key(camera): rng.integers(0, 256, (height, width, 3), dtype=np.uint8),

@@ -48,7 +48,7 @@ def test_fill_gripper_appends_the_posed_template_in_its_colour():
     assert fill_gripper(background, T, 0.0, template).shape == (50 + len(template), 3)
     with pytest.raises(ValueError, match="T_base_tcp rotation block must be orthonormal"):
         fill_gripper(background, np.diag([2.0, 1, 1, 1]), 0.04, template)
-    with pytest.raises(ValueError, match=r"opening must be a width in \[0, 0.085\]"):
+    with pytest.raises(ValueError, match=r"gripper width must be in \[0, 0.085\]"):
         fill_gripper(background, T, 0.09, template)
 
 

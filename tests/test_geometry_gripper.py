@@ -11,10 +11,10 @@ from lerobot_lidea.geometry.hand_fit import fit_gripper_to_hand, fit_gripper_to_
 GRIPPER_LINKS = ("gripper_base", "left_finger", "right_finger")
 
 
-def _urdf_boxes_in_tcp(urdf_path: str, opening: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(T_tcp_box, half extents) of every gripper collision box of the URDF at this opening."""
+def _urdf_boxes_in_tcp(urdf_path: str, width: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(T_tcp_box, half extents) of every gripper collision box of the URDF at this width."""
     urdf = yourdfpy.URDF.load(urdf_path, load_meshes=False, load_collision_meshes=False)
-    urdf.update_cfg({"finger_joint": opening / 2})
+    urdf.update_cfg({"finger_joint": width / 2})
     boxes = []
     for link in GRIPPER_LINKS:
         T_tcp_link = urdf.get_transform(frame_to=link, frame_from="tcp")  # pose of link in tcp
@@ -23,10 +23,10 @@ def _urdf_boxes_in_tcp(urdf_path: str, opening: float) -> list[tuple[np.ndarray,
     return boxes
 
 
-@pytest.mark.parametrize("opening", [0.0, 0.03, 0.085])
-def test_template_lies_on_the_urdf_gripper_boxes(rizon_urdf_path, opening):
-    points = GripperTemplate(spacing=0.004).points(opening).astype(np.float64)
-    boxes = _urdf_boxes_in_tcp(rizon_urdf_path, opening)
+@pytest.mark.parametrize("width", [0.0, 0.03, 0.085])
+def test_template_lies_on_the_urdf_gripper_boxes(rizon_urdf_path, width):
+    points = GripperTemplate(spacing=0.004).points(width).astype(np.float64)
+    boxes = _urdf_boxes_in_tcp(rizon_urdf_path, width)
     on_some_surface = np.zeros(len(points), dtype=bool)
     covered = []
     for T_tcp_box, half in boxes:
@@ -43,17 +43,15 @@ def test_template_lies_on_the_urdf_gripper_boxes(rizon_urdf_path, opening):
     np.testing.assert_allclose(points.max(0), corners.max(0), atol=1e-6)
 
 
-@pytest.mark.parametrize("opening", [0.0, 0.02, 0.085])
-def test_pad_inner_faces_follow_the_stroke(opening):
+@pytest.mark.parametrize("width", [0.0, 0.02, 0.085])
+def test_pad_inner_faces_follow_the_stroke(width):
     template = GripperTemplate(spacing=0.003)
-    points = template.points(opening)
+    points = template.points(width)
     pads = np.abs(points[:, 2]) <= 0.0375 / 2 + 1e-6  # pad height band around the TCP
-    np.testing.assert_allclose(np.abs(points[pads, 1]).min(), opening / 2, atol=1e-6)
-    np.testing.assert_allclose(np.abs(points[pads, 1]).max(), opening / 2 + 0.008, atol=1e-6)
+    np.testing.assert_allclose(np.abs(points[pads, 1]).min(), width / 2, atol=1e-6)
+    np.testing.assert_allclose(np.abs(points[pads, 1]).max(), width / 2 + 0.008, atol=1e-6)
     assert points.dtype == np.float32 and len(points) == len(template)
-    np.testing.assert_allclose(
-        template.pad_centers(opening)[:, 1], [opening / 2 + 0.004, -opening / 2 - 0.004]
-    )
+    np.testing.assert_allclose(template.pad_centers(width)[:, 1], [width / 2 + 0.004, -width / 2 - 0.004])
 
 
 def test_template_is_deterministic_and_spacing_controls_density():
@@ -61,17 +59,17 @@ def test_template_is_deterministic_and_spacing_controls_density():
     assert len(GripperTemplate(spacing=0.0025)) > 3 * len(GripperTemplate(spacing=0.005))
 
 
-@pytest.mark.parametrize("opening", [-0.001, 0.0851, float("nan")])
-def test_opening_outside_the_stroke_is_an_error(opening):
-    with pytest.raises(ValueError, match=r"opening must be a width in \[0, 0.085\] m"):
-        GripperTemplate().points(opening)
+@pytest.mark.parametrize("width", [-0.001, 0.0851, float("nan")])
+def test_width_outside_the_stroke_is_an_error(width):
+    with pytest.raises(ValueError, match=r"gripper width must be in \[0, 0.085\] m"):
+        GripperTemplate().points(width)
 
 
-def _synthetic_hand(T_tcp: np.ndarray, opening: float, rng: np.random.Generator, noise: float) -> np.ndarray:
+def _synthetic_hand(T_tcp: np.ndarray, width: float, rng: np.random.Generator, noise: float) -> np.ndarray:
     """21 keypoints of a hand holding the gripper pose: fingertips on the pad centres, knuckles behind."""
     local = rng.normal(0.0, 0.02, (21, 3)) + [0.0, 0.0, -0.09]  # other joints: around the palm
-    local[8] = [0.0, opening / 2 + 0.004, 0.0]  # index tip on the left pad centre
-    local[4] = [0.0, -opening / 2 - 0.004, 0.0]  # thumb tip on the right pad centre
+    local[8] = [0.0, width / 2 + 0.004, 0.0]  # index tip on the left pad centre
+    local[4] = [0.0, -width / 2 - 0.004, 0.0]  # thumb tip on the right pad centre
     local[5] = [0.02, 0.03, -0.08]  # index MCP
     local[9] = [-0.02, -0.03, -0.08]  # middle MCP (mean of the two is on the -z axis)
     local[0] = [0.0, -0.01, -0.16]  # wrist
@@ -89,12 +87,12 @@ def _random_pose(rng: np.random.Generator) -> np.ndarray:
 @pytest.mark.parametrize("seed", range(8))
 def test_fit_recovers_a_known_gripper_pose_from_noisy_keypoints(seed):
     rng = np.random.default_rng(seed)
-    T_true, opening_true = _random_pose(rng), rng.uniform(0.005, 0.08)
-    keypoints = _synthetic_hand(T_true, opening_true, rng, noise=0.001)
-    T_fit, opening = fit_gripper_to_hand(keypoints)
+    T_true, width_true = _random_pose(rng), rng.uniform(0.005, 0.08)
+    keypoints = _synthetic_hand(T_true, width_true, rng, noise=0.001)
+    T_fit, width = fit_gripper_to_hand(keypoints)
     assert np.linalg.norm(T_fit[:3, 3] - T_true[:3, 3]) < 0.005
-    assert abs(opening - opening_true) < 0.002
-    # The approach axis comes from knuckles ~9 cm away; the closing axis from tips only opening + 8 mm apart.
+    assert abs(width - width_true) < 0.002
+    # The approach axis comes from knuckles ~9 cm away; the closing axis from tips only width + 8 mm apart.
     approach_error, closing_error = np.degrees(
         np.arccos(np.sum(T_fit[:3, 1:3] * T_true[:3, 1:3], axis=0))[::-1]
     )
@@ -103,7 +101,7 @@ def test_fit_recovers_a_known_gripper_pose_from_noisy_keypoints(seed):
     assert np.linalg.det(T_fit[:3, :3]) == pytest.approx(1.0)
 
 
-def test_fit_clamps_the_opening_and_uses_the_wrist_option():
+def test_fit_clamps_the_width_and_uses_the_wrist_option():
     rng = np.random.default_rng(0)
     T = _random_pose(rng)
     keypoints = _synthetic_hand(T, 0.085, rng, noise=0.0)
@@ -147,9 +145,9 @@ def test_sequence_smoothing_reduces_jitter_and_carries_missing_frames_forward():
     num_frames = 60
     t = np.linspace(0, 1, num_frames)
     poses = _turning_tcp_poses(t, drift=0.2)
-    openings = 0.06 - 0.04 * t
+    widths = 0.06 - 0.04 * t
     keypoints = np.stack(
-        [_synthetic_hand(p, s, rng, noise=0.003) for p, s in zip(poses, openings, strict=True)]
+        [_synthetic_hand(p, s, rng, noise=0.003) for p, s in zip(poses, widths, strict=True)]
     )
 
     raw_T, raw_s = fit_gripper_to_hand_sequence(keypoints, smoothing=0)
@@ -163,7 +161,7 @@ def test_sequence_smoothing_reduces_jitter_and_carries_missing_frames_forward():
         return (
             np.sqrt((position**2).mean()),
             np.sqrt((angle**2).mean()),
-            np.sqrt(((s - openings) ** 2).mean()),
+            np.sqrt(((s - widths) ** 2).mean()),
         )
 
     for raw, smooth in zip(errors(raw_T, raw_s), errors(smooth_T, smooth_s), strict=True):
@@ -195,8 +193,8 @@ def test_fitted_pads_land_on_the_fingertips_of_hands_with_offset_knuckles(tip_di
     rng = np.random.default_rng(int(tip_distance * 1000))
     T = _random_pose(rng)
     keypoints = _mano_like_hand(T, tip_distance, knuckle_offset=tip_distance / 2)
-    T_fit, opening = fit_gripper_to_hand(keypoints)
-    pads = GripperTemplate().pad_centers(opening) @ T_fit[:3, :3].T + T_fit[:3, 3]  # left, right
+    T_fit, width = fit_gripper_to_hand(keypoints)
+    pads = GripperTemplate().pad_centers(width) @ T_fit[:3, :3].T + T_fit[:3, 3]  # left, right
     error = np.linalg.norm(pads - keypoints[[8, 4]], axis=1).max()
     clamped = np.clip(tip_distance - 0.008, 0.0, 0.085) != tip_distance - 0.008
     assert error < (0.005 if not clamped else 0.005 + tip_distance / 2)
@@ -222,9 +220,9 @@ def test_sequence_smoothing_applies_to_hands_with_offset_knuckles():
     noisy = clean + rng.normal(0.0, 0.003, clean.shape)
     template = GripperTemplate()
 
-    def pad_errors(T, openings):
+    def pad_errors(T, widths):
         pads = np.stack(
-            [template.pad_centers(s) @ R[:3, :3].T + R[:3, 3] for R, s in zip(T, openings, strict=True)]
+            [template.pad_centers(s) @ R[:3, :3].T + R[:3, 3] for R, s in zip(T, widths, strict=True)]
         )
         return np.linalg.norm(pads - clean[:, [8, 4]], axis=2).max(axis=1)
 
@@ -232,14 +230,14 @@ def test_sequence_smoothing_applies_to_hands_with_offset_knuckles():
     assert pad_errors(smooth_clean_T, smooth_clean_s).max() < 0.005
     ref_T, ref_s = fit_gripper_to_hand_sequence(clean, smoothing=0)  # the per-frame fingertip fit
 
-    def errors(T, s):  # RMS position / angle / opening error against the noise-free per-frame fit
+    def errors(T, s):  # RMS position / angle / width error against the noise-free per-frame fit
         position = np.linalg.norm(T[:, :3, 3] - ref_T[:, :3, 3], axis=1)
         angle = (
             Rotation.from_matrix(T[:, :3, :3]).inv() * Rotation.from_matrix(ref_T[:, :3, :3])
         ).magnitude()
         return [np.sqrt((e**2).mean()) for e in (position, angle, s - ref_s)]
 
-    def jitter(T, s):  # RMS second differences of position, rotation steps and opening
+    def jitter(T, s):  # RMS second differences of position, rotation steps and width
         steps = Rotation.from_matrix(T[1:, :3, :3]) * Rotation.from_matrix(T[:-1, :3, :3]).inv()
         return [
             np.sqrt((np.diff(x, 2, axis=0) ** 2).sum(-1).mean())

@@ -43,7 +43,7 @@ def test_registered_and_output_format(batch):
         n = int(mask[b].sum())
         assert mask[b, :n].all() and not mask[b, n:].any() and (cloud[b, n:] == 0).all()
         assert n > len(template)
-        # The virtual gripper is the last block of valid points, at the state's TCP pose and opening.
+        # The virtual gripper is the last block of valid points, at the state's TCP pose and width.
         T, width = tcp_vector_to_pose(batch[contract.STATE_KEY][b].double().numpy())
         expected = template.points(float(width)) @ T[:3, :3].T + T[:3, 3]
         np.testing.assert_allclose(cloud[b, n - len(template) : n, :3].numpy(), expected, atol=1e-5)

@@ -77,8 +77,10 @@ def test_wrong_urdfs_are_named(tmp_path):
         RobotModel(tmp_path / "missing.urdf")
     renamed = tmp_path / "renamed.urdf"
     renamed.write_text(default_urdf_path().read_text().replace('"joint7"', '"wrist"'))
-    with pytest.raises(ValueError, match="renamed.urdf: the chain to 'tcp' has joints"):
-        RobotModel(renamed)
+    renamed_model = RobotModel(renamed)  # any chain to tcp: the joint names are the URDF's
+    assert renamed_model.joint_names == [*JOINT_NAMES[:6], "wrist"] and renamed_model.num_joints == 7
+    with pytest.raises(ValueError, match=r"renamed.urdf: joint positions must have shape \(7,\).*'wrist'"):
+        renamed_model.tcp_pose(np.zeros(6))
     arm_only = tmp_path / "arm_only.urdf"
     arm_only.write_text(default_urdf_path().read_text().replace('"finger_joint"', '"left_finger_joint"'))
     with pytest.raises(ValueError, match="arm_only.urdf has no 'finger_joint'"):

@@ -95,7 +95,7 @@ def test_tcp_action_becomes_one_nrt_cartesian_command_with_the_configured_limits
     # The mode switch is cached: one SwitchMode for both commands, then the contact wrench is set.
     assert rdk.server.calls.count(("SwitchMode", rdk.Mode.NRT_CARTESIAN_MOTION_FORCE)) == 1
     assert rdk.server.commands("SetMaxContactWrench")[0][2] == [30.0, 30.0, 30.0, 10.0, 10.0, 10.0]
-    # The opening moves at most 0.03 m per command: 0.085 -> 0.055 -> 0.05.
+    # The width moves at most 0.03 m per command: 0.085 -> 0.055 -> 0.05.
     assert [call[1:] for call in rdk.server.commands("Gripper.Move")[-2:]] == [
         pytest.approx((0.055, 0.1, 60.0)),
         pytest.approx((0.05, 0.1, 60.0)),
@@ -345,5 +345,5 @@ def test_no_command_outside_the_limits_ever_reaches_the_rdk(rdk, tmp_path, strea
         )
         assert rotation_angle(before[:3, :3], T[:3, :3]) <= limits.max_step_rotation_rad + 1e-6
         width = rdk.server.gripper_width
-        assert 0.0 <= width <= 0.085 and abs(width - width_before) <= limits.max_step_opening_m + 1e-12
+        assert 0.0 <= width <= 0.085 and abs(width - width_before) <= limits.max_step_width_m + 1e-12
     robot.disconnect()

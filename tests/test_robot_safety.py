@@ -12,7 +12,7 @@ from lerobot_lidea.robot.errors import UnsafeActionError
 from lerobot_lidea.robot.safety import ActionSafetyFilter, StepLimits, WorkspaceBox, rotation_angle
 
 BOX = WorkspaceBox((0.35, -0.40, 0.02), (0.80, 0.30, 0.45))
-STEP = StepLimits(translation_m=0.03, rotation_rad=0.15, opening_m=0.03, joint_rad=0.1)
+STEP = StepLimits(translation_m=0.03, rotation_rad=0.15, width_m=0.03, joint_rad=0.1)
 FK = robot_model()
 HOME_Q = np.deg2rad([0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0])
 TCP_DOWN = np.diag([1.0, -1.0, -1.0])
@@ -48,7 +48,7 @@ def assert_tcp_invariants(command, measured: np.ndarray, measured_width: float) 
     assert np.allclose(R.T @ R, np.eye(3), atol=1e-9) and np.linalg.det(R) > 0
     assert rotation_angle(measured[:3, :3], R) <= STEP.rotation_rad + 1e-6
     assert 0.0 <= command.width <= 0.085
-    assert abs(command.width - np.clip(measured_width, 0, 0.085)) <= STEP.opening_m + 1e-12
+    assert abs(command.width - np.clip(measured_width, 0, 0.085)) <= STEP.width_m + 1e-12
 
 
 def test_rotation_angle_is_accurate_down_to_small_angles():
@@ -92,7 +92,7 @@ def test_rotation_is_limited_per_step_about_the_requested_axis():
         (action([0.6, np.inf, 0.2]), "NaN or inf"),
         (action([600.0, 0.0, 200.0]), "outside the workspace"),  # millimetres instead of metres
         (action([0.6, 1e300, 0.2]), "absurdly large"),
-        (action([0.6, 0.0, 0.2], width=85.0), "gripper opening"),
+        (action([0.6, 0.0, 0.2], width=85.0), "gripper width"),
         (np.concatenate([[0.6, 0.0, 0.2], np.zeros(6), [0.05]]), "degenerate rotation"),
         (np.concatenate([[0.6, 0.0, 0.2], [1, 0, 0, 2, 0, 0], [0.05]]), "parallel"),
         (np.zeros(9), "10 values"),

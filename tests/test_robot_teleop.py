@@ -45,10 +45,10 @@ def test_the_target_starts_at_the_home_tcp_and_stays_in_the_box():
     assert np.allclose(T_rotated[:3, 2], T[:3, 2]) and np.allclose(T_rotated[:3, 0], T[:3, 1], atol=1e-6)
 
 
-def test_keys_map_to_base_frame_translation_tcp_rotation_and_opening():
-    linear, angular, opening = keys_to_velocities({"w", "d", "r", "u", "c"}, 0.1, 0.5, 0.08)
+def test_keys_map_to_base_frame_translation_tcp_rotation_and_width():
+    linear, angular, width_velocity = keys_to_velocities({"w", "d", "r", "u", "c"}, 0.1, 0.5, 0.08)
     assert np.allclose(linear, [0.1, -0.1, 0.1]) and np.allclose(angular, [0.0, 0.0, 0.5])
-    assert opening == -0.08
+    assert width_velocity == -0.08
     linear, _, _ = keys_to_velocities({"w", "s", "x", "left"}, 0.1, 0.5, 0.08)  # opposite keys cancel
     assert np.allclose(linear, 0.0)
 
@@ -56,9 +56,9 @@ def test_keys_map_to_base_frame_translation_tcp_rotation_and_opening():
 def test_spacemouse_deadzone_signs_and_buttons():
     config = FlexivSpaceMouseConfig(axis_signs=(1, -1, 1, 1, 1, 1), deadzone=0.1)
     state = SimpleNamespace(x=0.05, y=0.5, z=-1.5, roll=0.0, pitch=0.0, yaw=0.2, buttons=[0, 1])
-    linear, angular, opening = state_to_velocities(state, config)
+    linear, angular, width_velocity = state_to_velocities(state, config)
     assert np.allclose(linear, [0.0, -0.05, -0.1]) and np.allclose(angular, [0.0, 0.0, 0.12])
-    assert opening == pytest.approx(config.opening_speed_mps)
+    assert width_velocity == pytest.approx(config.width_speed_mps)
 
 
 def test_spacemouse_reports_a_missing_driver(monkeypatch):
@@ -76,5 +76,5 @@ def test_waypoint_teleop_moves_at_its_speed_through_the_loop():
     assert np.allclose(np.diff([HOME[2, 3], *heights]), -0.01)  # 0.1 m/s at 10 Hz
     widths = [pose_of(teleop.get_action())[1] for _ in range(3)]
     assert widths[0] == pytest.approx(0.085 - 0.008) and widths[-1] < widths[0]
-    with pytest.raises(ValueError, match=r"\[x, y, z, opening\]"):
+    with pytest.raises(ValueError, match=r"\[x, y, z, width\]"):
         FlexivWaypoints(FlexivWaypointsConfig(waypoints=[[0.5, 0.0, 0.2]]))

@@ -41,7 +41,7 @@ def test_pseudo_robot_gripper_lands_on_the_fingertips(human_sim_at_grasp):
     assert np.abs(pair.real_like_robot.astype(float) - pair.second.astype(float)).mean() > 5.0
     np.testing.assert_array_equal(render_stage1_pair(sim).second, pair.second)
     assert pair.pseudo_robot.ik_position_error_m < 1e-3 and pair.pseudo_robot.ik_rotation_error_rad < 5e-3
-    with pseudo_robot(sim, pair.pseudo_robot.T_base_tcp, pair.pseudo_robot.opening) as posed:
+    with pseudo_robot(sim, pair.pseudo_robot.T_base_tcp, pair.pseudo_robot.width) as posed:
         tcp = sim.tcp_pose()
         left = sim.data.xpos[sim.model.body("robot/left_finger").id]
         right = sim.data.xpos[sim.model.body("robot/right_finger").id]
@@ -54,7 +54,7 @@ def test_pseudo_robot_gripper_lands_on_the_fingertips(human_sim_at_grasp):
     # The closing axis runs thumb tip -> index tip, and the pads open to the fitted width.
     closing = (keypoints[8] - keypoints[4]) / np.linalg.norm(keypoints[8] - keypoints[4])
     assert tcp[:3, 1] @ closing > 0.999
-    assert width == pytest.approx(posed.opening, abs=1e-6)
+    assert width == pytest.approx(posed.width, abs=1e-6)
     assert np.linalg.norm(left - right) > 0  # two distinct finger bodies straddle the TCP
     # The images differ only around the agent; the ROI contains the gripper.
     u, v = sim.camera.project(tcp[None, :3, 3])[0]

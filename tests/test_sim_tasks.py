@@ -91,16 +91,16 @@ def test_randomisation_changes_object_poses_and_lighting():
     assert not np.allclose(a.model.light_dir, b.model.light_dir)
 
 
-@pytest.mark.parametrize("opening", [0.0, 0.03, 0.085])
-def test_hand_keypoints_realise_the_commanded_virtual_gripper(opening):
+@pytest.mark.parametrize("width", [0.0, 0.03, 0.085])
+def test_hand_keypoints_realise_the_commanded_virtual_gripper(width):
     skeleton = default_hand_skeleton()
     T = np.eye(4)
     T[:3, :3] = [[0, 1, 0], [1, 0, 0], [0, 0, -1]]
     T[:3, 3] = [0.5, -0.1, 0.05]
-    keypoints, _ = skeleton.keypoints_for_gripper(T, opening)
-    T_fit, opening_fit = fit_gripper_to_hand(keypoints)
+    keypoints, _ = skeleton.keypoints_for_gripper(T, width)
+    T_fit, width_fit = fit_gripper_to_hand(keypoints)
     np.testing.assert_allclose(T_fit, T, atol=2e-5)
-    assert opening_fit == pytest.approx(opening, abs=1e-5)
+    assert width_fit == pytest.approx(width, abs=1e-5)
     bones = np.linalg.norm(
         keypoints[1:] - keypoints[[0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 0, 13, 14, 15, 0, 17, 18, 19]],
         axis=1,

@@ -71,7 +71,7 @@ def test_every_frame_violation_is_named_with_episode_and_frame(tmp_path, capsys)
         ("valid K", K, 0, 0),
         ("rigid extrinsics", T, 0, 1),
         ("rot6d orthonormal", contract.STATE_KEY, 0, 2),
-        ("opening within stroke", contract.ACTION_KEY, 0, 3),
+        ("width within stroke", contract.ACTION_KEY, 0, 3),
         ("robot mask empty", contract.hand_mask_key(CAM), 0, 3),
         ("embodiment tag", contract.EMBODIMENT_KEY, 1, 0),
         ("human keypoints", contract.HAND_KEYPOINTS_KEY, 1, 1),

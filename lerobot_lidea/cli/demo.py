@@ -8,7 +8,7 @@ only and robot + human) → ``lerobot-eval`` → report. Its first stage is the 
 
 1. ``render_frames``: the MuJoCo tabletop (``lerobot_lidea.sim``: the Rizon 4 + 2F-85 from the project URDF, a
    table, the simulated D415, and a kinematic human hand of capsules along a 21-keypoint skeleton) rendered
-   once with the robot and once with the hand: RGB, depth (m), hand mask, camera, TCP/opening, joints.
+   once with the robot and once with the hand: RGB, depth (m), hand mask, camera, TCP/gripper width, joints.
 2. ``align_frames``: the raw cloud (unproject + workspace crop + voxel grid) and the hybrid cloud
    (``filter_and_fill``: robot removed by forward kinematics / hand removed by its mask, virtual gripper
    filled at the TCP), with the point count of every stage.
@@ -84,7 +84,7 @@ class DemoFrame:
     K: np.ndarray
     T_base_cam: np.ndarray
     T_base_tcp: np.ndarray
-    opening: float
+    width: float
     joints: np.ndarray
 
 
@@ -106,7 +106,7 @@ def render_frames(cfg: DemoConfig) -> list[DemoFrame]:
                     K=sim.camera.K,
                     T_base_cam=sim.camera.T_base_cam,
                     T_base_tcp=sim.agent_tcp_pose(),
-                    opening=float(np.clip(sim.agent_opening(), 0.0, 0.085)),
+                    width=float(np.clip(sim.agent_width(), 0.0, 0.085)),
                     joints=sim.joint_positions(),
                 )
             )
@@ -130,7 +130,7 @@ def align_frames(frames: list[DemoFrame], cfg: DemoConfig) -> list[tuple[HybridC
             "K": frame.K,
             "T_base_cam": frame.T_base_cam,
             "T_base_tcp": frame.T_base_tcp,
-            "opening": frame.opening,
+            "width": frame.width,
             "embodiment": frame.embodiment,
             "rgb": frame.rgb,
             "joint_positions": frame.joints,

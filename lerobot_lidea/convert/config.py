@@ -141,6 +141,9 @@ class HumanDemoConfig(ConvertConfig):
     hand_side: str = "right"
     base_frame: BaseFrame = BaseFrame.CAMERA
     hand_mask_fallback: MaskFallback = MaskFallback.KEYPOINTS
+    # URDF of the arm these demos will be mixed with (default: the repo's Rizon 4 + 2F-85): its joints name
+    # the demos' observation.joints (zeros in a human frame), so that aggregate_datasets merges the two.
+    urdf: Path | None = None
 
     def validate(self) -> None:
         super().validate()

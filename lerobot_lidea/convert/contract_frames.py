@@ -24,10 +24,10 @@ from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
 def human_state(record: FrameRecord) -> np.ndarray:
     """(10,) virtual-gripper TCP vector fitted to the frame's hand keypoints (base frame)."""
     try:
-        T_base_tcp, opening = fit_gripper_to_hand(record.keypoints_base)
+        T_base_tcp, width = fit_gripper_to_hand(record.keypoints_base)
     except ValueError as error:
         raise BadInputError(record.source_of("keypoints_base"), "hand keypoints", str(error)) from None
-    return pose_to_tcp_vector(T_base_tcp, opening).astype(np.float32)
+    return pose_to_tcp_vector(T_base_tcp, width).astype(np.float32)
 
 
 def with_next_state_actions(
@@ -86,8 +86,10 @@ def record_demo_frame(
     action: np.ndarray,
     mask_fallback: MaskFallback = MaskFallback.KEYPOINTS,
     camera: str = contract.DEFAULT_CAMERA,
+    num_joints: int = contract.NUM_JOINTS,
 ) -> dict[str, object]:
-    """The contract frame of a human or robot record (without ``task``)."""
+    """The contract frame of a human or robot record (without ``task``); a human frame's
+    ``observation.joints`` is ``num_joints`` zeros (the dataset's arm)."""
     depth_mm = None if record.depth_m is None else contract.depth_m_to_mm(record.depth_m)
     if record.is_robot:
         embodiment_fields = {"embodiment": contract.Embodiment.ROBOT, "joints": record.joints}
@@ -100,6 +102,7 @@ def record_demo_frame(
             "embodiment": contract.Embodiment.HUMAN,
             "hand_mask": mask,
             "hand_keypoints_base": record.keypoints_base,
+            "joints": np.zeros(num_joints),
         }
     return demo_frame(
         rgb=record.rgb,

@@ -24,9 +24,15 @@ from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.chunk_writer import ChunkWriter, DatasetSettings, merge_datasets
 
 
-def output_features(kind: OutputKind, height: int, width: int, use_videos: bool) -> dict[str, dict]:
+def output_features(
+    kind: OutputKind,
+    height: int,
+    width: int,
+    use_videos: bool,
+    joint_names: Sequence[str] = contract.JOINT_NAMES,
+) -> dict[str, dict]:
     if kind in (OutputKind.HUMAN_DEMO, OutputKind.ROBOT_DEMO):
-        return contract.demo_features(height, width, use_videos=use_videos)
+        return contract.demo_features(height, width, use_videos=use_videos, joint_names=joint_names)
     stage = 1 if kind == OutputKind.PAIRS_STAGE_1 else 2
     return contract.pair_features(stage, height, width, use_videos=use_videos)
 
@@ -58,8 +64,13 @@ class DatasetConversionJob(ConversionJob):
         self.name = name or config.get_choice_name(type(config))
         self.episodes_per_chunk = config.episodes_per_chunk
         self.merge_group_size = config.merge_group_size
+        self.joint_names = self.source.joint_names
         self.features = output_features(
-            self.source.output_kind, config.image_height, config.image_width, config.use_videos
+            self.source.output_kind,
+            config.image_height,
+            config.image_width,
+            config.use_videos,
+            self.joint_names,
         )
         self.settings = DatasetSettings(
             config.repo_id,
@@ -156,7 +167,10 @@ class DatasetConversionJob(ConversionJob):
                 handle_bad_input(item, spec.key, skipped, strict)
                 continue
             try:
-                item.check()
+                if isinstance(item, FrameRecord):
+                    item.check(len(self.joint_names))
+                else:
+                    item.check()
                 yield item.resized(height, width)
             except BadInputError as error:
                 error.frame = error.frame or item.frame_id
@@ -193,7 +207,8 @@ class DatasetConversionJob(ConversionJob):
                     yield item
                     continue
                 record, state, action = item
-                yield record.frame_id, record_demo_frame(record, state, action, fallback)
+                frame = record_demo_frame(record, state, action, fallback, num_joints=len(self.joint_names))
+                yield record.frame_id, frame
 
     @staticmethod
     def _human_states(

@@ -17,9 +17,9 @@ HPP-5M's release layout is not public; this is the layout ``lidea-convert hpp`` 
             K            (N, 3, 3) float64  intrinsics (pixels) of both images
             hand_keypoints_cam (N, 21, 3)   hand keypoints, camera frame, metres, OpenPose order
             T_cam_tcp    (N, 4, 4)          fitted gripper (TCP) pose in the camera frame
-            gripper_width (N,)              fitted opening width, metres
+            gripper_width (N,)              fitted gripper width, metres
             T_cam_base   (N, 4, 4)          pose of the rendered robot's base in the camera frame
-            joints       (N, 7)             arm joint positions of the rendered robot, rad
+            joints       (N, J)             the rendered robot's J arm joint positions (its URDF's), rad
             roi_box      (N, 4)             Region of Interaction [x_min, y_min, x_max, y_max], pixels
 
 Sequences are written to ``<sequence_id>.tmp`` and renamed when complete.
@@ -50,10 +50,17 @@ ANNOTATION_SHAPES = {
     "T_cam_tcp": (4, 4),
     "gripper_width": (),
     "T_cam_base": (4, 4),
-    "joints": (7,),
+    "joints": (None,),  # one per arm joint of the rendered robot (7 for the Rizon 4)
     "roi_box": (4,),
 }
 JPEG_QUALITY = 95
+
+
+def shape_matches(shape: tuple[int, ...], expected: tuple[int | None, ...]) -> bool:
+    """``shape`` is ``expected``, where ``None`` stands for any length."""
+    if len(shape) != len(expected):
+        return False
+    return all(e is None or s == e for s, e in zip(shape, expected, strict=True))
 
 
 def frame_name(index: int, suffix: str) -> str:
@@ -126,14 +133,14 @@ class HppSequenceWriter:
         )
         for key, shape in ANNOTATION_SHAPES.items():
             value = np.asarray(annotations[key])
-            if value.shape != shape:
+            if not shape_matches(value.shape, shape):
                 raise ValueError(f"annotation {key} must have shape {shape}, got {value.shape}")
             self._annotations[key].append(value)
 
     def close(self) -> int:
         """Write the annotations and metadata; returns the number of frames."""
         arrays = {
-            key: np.stack(values) if values else np.zeros((0, *ANNOTATION_SHAPES[key]))
+            key: np.stack(values) if values else np.zeros((0, *(n or 0 for n in ANNOTATION_SHAPES[key])))
             for key, values in self._annotations.items()
         }
         arrays["frame_index"] = arrays["frame_index"].astype(np.int64)

@@ -40,7 +40,7 @@ class FrameRecord:
     hand_mask: np.ndarray | None = None  # (H, W) bool
     keypoints_base: np.ndarray | None = None  # (21, 3) OpenPose order, base frame, metres (human frames)
     hand_side: str = "right"
-    joints: np.ndarray | None = None  # (7,) rad (robot frames)
+    joints: np.ndarray | None = None  # (num_joints,) rad, the arm's joints (robot frames)
     state: np.ndarray | None = None  # (10,) TCP vector [x, y, z, r6, width] (robot frames)
     action: np.ndarray | None = None  # (10,) commanded TCP vector (robot frames)
     calibrated_size: tuple[int, int] | None = None  # (H, W) the intrinsics were calibrated for, if known
@@ -65,8 +65,9 @@ class FrameRecord:
         T_cam_base = np.linalg.inv(self.T_base_cam)
         return self.keypoints_base @ T_cam_base[:3, :3].T + T_cam_base[:3, 3]
 
-    def check(self) -> None:
-        """Raise :class:`BadInputError` naming the file and field of the first invalid value."""
+    def check(self, num_joints: int = NUM_JOINTS) -> None:
+        """Raise :class:`BadInputError` naming the file and field of the first invalid value (``num_joints``:
+        the arm's, default the Rizon 4's)."""
         _check_image(self.rgb, (3,), np.uint8, self.source_of("rgb"), "rgb", self.calibrated_size)
         height, width = self.image_size
         _check_camera(self.K, self.T_base_cam, self.source_of("K"), self.source_of("T_base_cam"))
@@ -84,7 +85,7 @@ class FrameRecord:
         if self.is_robot:
             _check_vector(self.state, STATE_DIM, self.source_of("state"), "state")
             _check_vector(self.action, STATE_DIM, self.source_of("action"), "action")
-            _check_vector(self.joints, NUM_JOINTS, self.source_of("joints"), "joints")
+            _check_vector(self.joints, num_joints, self.source_of("joints"), "joints")
             return
         if self.hand_side not in HAND_SIDES:
             raise BadInputError(self.source_of("hand_side"), "hand_side", f"must be one of {HAND_SIDES}")

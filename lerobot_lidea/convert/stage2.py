@@ -20,6 +20,7 @@ from lerobot_lidea.convert.sources.base import EpisodeSpec, OpenEpisode, OutputK
 from lerobot_lidea.convert.synthesis_config import SynthesizeConfig
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.geometry.camera import PinholeCamera
+from lerobot_lidea.geometry.robot_model import robot_model
 from lerobot_lidea.geometry.roi import roi_box
 from lerobot_lidea.geometry.rotations import tcp_vector_to_pose
 
@@ -58,6 +59,15 @@ class RenderedRobotPairSource(Source):
         for key in (contract.rgb_key(), contract.JOINTS_KEY, contract.STATE_KEY, contract.intrinsics_key()):
             if key not in self.dataset.meta.features:
                 raise BadInputError(Path(spec.path) / "meta/info.json", key, "missing feature", Scope.EPISODE)
+        names = self.dataset.meta.features[contract.JOINTS_KEY].get("names")
+        robot = robot_model(self.config.robot.urdf)
+        if names != robot.joint_names:
+            raise BadInputError(
+                Path(spec.path) / "meta/info.json",
+                contract.JOINTS_KEY,
+                f"names the joints {names}, the rendered robot {robot.urdf_path} has {robot.joint_names}",
+                Scope.EPISODE,
+            )
         return OpenEpisode("", self._frames(spec))
 
     def _frames(self, spec: EpisodeSpec) -> Iterator[PairRecord | BadInputError]:

@@ -11,6 +11,7 @@ a-coordinates; rotations as RISE-2's 6D representation (the first two rows of th
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from enum import IntEnum
 
 import numpy as np
@@ -19,7 +20,8 @@ import PIL.Image
 DEFAULT_CAMERA = "front"
 ROBOT_TYPE = "flexiv_rizon4"
 DEFAULT_FPS = 10
-STATE_DIM = 10  # [x, y, z, r6 (6), opening width]
+STATE_DIM = 10  # [x, y, z, r6 (6), gripper width]
+# The default arm (Flexiv Rizon 4) has 7 joints; a dataset names its own arm's joints (see demo_features).
 NUM_JOINTS = 7
 NUM_HAND_KEYPOINTS = 21
 GRIPPER_STROKE_M = 0.085
@@ -53,7 +55,7 @@ PAIR_PSEUDO_ROBOT_KEY = "observation.images.pseudo_robot"
 PAIR_ROBOT_KEY = "observation.images.robot"
 
 STATE_NAMES = ["tcp.x", "tcp.y", "tcp.z", *(f"tcp.r6_{i}" for i in range(6)), "gripper.width"]
-JOINT_NAMES = [f"joint{i}" for i in range(1, NUM_JOINTS + 1)]
+JOINT_NAMES = [f"joint{i}" for i in range(1, NUM_JOINTS + 1)]  # the default arm's (Rizon 4)
 HAND_KEYPOINT_NAMES = [f"kp{i}.{axis}" for i in range(NUM_HAND_KEYPOINTS) for axis in "xyz"]
 
 
@@ -99,9 +101,19 @@ def extrinsics_key(camera: str = DEFAULT_CAMERA) -> str:
 
 
 def demo_features(
-    height: int = 480, width: int = 640, camera: str = DEFAULT_CAMERA, use_videos: bool = False
+    height: int = 480,
+    width: int = 640,
+    camera: str = DEFAULT_CAMERA,
+    use_videos: bool = False,
+    joint_names: Sequence[str] = JOINT_NAMES,
 ) -> dict[str, dict]:
-    """Features of a robot or human demo dataset (both embodiments carry every key)."""
+    """Features of a robot or human demo dataset (both embodiments carry every key).
+
+    ``joint_names``: the arm's joints in its robot description's order (default: the Rizon 4's), the names
+    and length of ``observation.joints``.
+    """
+    if not joint_names or len(set(joint_names)) != len(joint_names):
+        raise ValueError(f"joint_names must be distinct names, one per arm joint, got {list(joint_names)}")
     visual = "video" if use_videos else "image"
     hwc = ["height", "width", "channels"]
     return {
@@ -122,7 +134,7 @@ def demo_features(
         },
         STATE_KEY: {"dtype": "float32", "shape": (STATE_DIM,), "names": STATE_NAMES},
         ACTION_KEY: {"dtype": "float32", "shape": (STATE_DIM,), "names": STATE_NAMES},
-        JOINTS_KEY: {"dtype": "float32", "shape": (NUM_JOINTS,), "names": JOINT_NAMES},
+        JOINTS_KEY: {"dtype": "float32", "shape": (len(joint_names),), "names": list(joint_names)},
         HAND_KEYPOINTS_KEY: {
             "dtype": "float32",
             "shape": (3 * NUM_HAND_KEYPOINTS,),

@@ -27,7 +27,8 @@ def demo_frame(
     ``rgb`` (H, W, 3) uint8; ``depth_mm`` (H, W) millimetres (None: no measurement, all 0); ``K`` 3x3 and
     ``T_base_cam`` 4x4 (any shape with 9 and 16 values); ``state`` / ``action`` the (10,) TCP vectors in the
     base frame; ``hand_mask`` (H, W) or (H, W, 1), nonzero = hand (None: empty, a robot frame); ``joints``
-    (7,) rad and ``hand_keypoints_base`` (21, 3) m (None: zeros).
+    the arm's joints (rad, the dataset's ``observation.joints`` order; None: the default arm's 7 zeros) and
+    ``hand_keypoints_base`` (21, 3) m (None: zeros).
     """
     height, width = rgb.shape[:2]
     if depth_mm is None:

@@ -68,16 +68,21 @@ def _dataset_kind(features: dict) -> int | None:
 
 
 def _expected_features(features: dict, camera: str, stage: int | None) -> dict[str, dict]:
-    """Contract features at the dataset's own image size (taken from its colour image feature)."""
+    """Contract features at the dataset's own image size (taken from its colour image feature) and, for a
+    demo dataset, with its own arm's joint names (those of its ``observation.joints``, the default arm's if
+    it names none)."""
     image_key = contract.rgb_key(camera) if stage is None else contract.PAIR_PSEUDO_ROBOT_KEY
     height, width = tuple(features.get(image_key, {}).get("shape", (480, 640)))[:2]
     if stage is None:
-        return contract.demo_features(height, width, camera)
+        names = features.get(contract.JOINTS_KEY, {}).get("names")
+        named = isinstance(names, list) and names and len(set(map(str, names))) == len(names)
+        joint_names = [str(name) for name in names] if named else contract.JOINT_NAMES
+        return contract.demo_features(height, width, camera, joint_names=joint_names)
     return contract.pair_features(stage, height, width)
 
 
 def check_features(features: dict, expected: dict[str, dict]) -> list[Violation]:
-    """Presence, dtype, shape and depth info of every contract feature."""
+    """Presence, dtype, shape and depth info of every contract feature, names of the joint feature."""
     violations = []
     for key, spec in expected.items():
         if key not in features:
@@ -98,6 +103,10 @@ def check_features(features: dict, expected: dict[str, dict]) -> list[Violation]
                 Violation(
                     "feature shape", key, None, None, str(tuple(spec["shape"])), str(tuple(found["shape"]))
                 )
+            )
+        if key == contract.JOINTS_KEY and found.get("names") != spec["names"]:
+            violations.append(
+                Violation("feature names", key, None, None, "distinct joint names", str(found.get("names")))
             )
         if spec.get("info", {}).get("is_depth_map") and not (found.get("info") or {}).get("is_depth_map"):
             violations.append(
@@ -150,7 +159,7 @@ class _FrameChecker:
             )
         for row in np.flatnonzero((width < 0) | (width > contract.GRIPPER_STROKE_M + 1e-6)):
             self.flag(
-                "opening within stroke",
+                "width within stroke",
                 key,
                 row,
                 f"width in [0, {contract.GRIPPER_STROKE_M}] m",

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lerobot_lidea.dataset.contract import Embodiment
-from lerobot_lidea.geometry.gripper_template import GripperTemplate, check_opening
+from lerobot_lidea.geometry.gripper_template import GripperTemplate, check_width
 from lerobot_lidea.geometry.human_mask import dilate_mask, hand_mask_from_array
 from lerobot_lidea.geometry.validation import (
     ArrayLike,
@@ -36,27 +36,27 @@ if TYPE_CHECKING:
     from lerobot_lidea.geometry.robot_filter import RobotFilter
 
 DEFAULT_GRIPPER_COLOR = (0.5, 0.5, 0.5)
-# A parallel gripper's joints in a robot description: each pad's displacement = opening / 2 (the bundled URDF
-# and any description the policy serves).
+# A parallel gripper's joints in a robot description (the bundled URDFs'), left out of the arm joints; where
+# the robot model cannot map the width (an MJCF, a URDF without `tcp`) each is width / 2.
 GRIPPER_JOINT_NAMES = ("finger_joint", "right_finger_joint")
 
 
 def fill_gripper(
     background_points: np.ndarray,
     T_base_tcp: ArrayLike,
-    opening: float,
+    width: float,
     template: GripperTemplate,
     background_colors: np.ndarray | None = None,
     gripper_color: tuple[float, float, float] = DEFAULT_GRIPPER_COLOR,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-    """Hybrid cloud = background U T_base_tcp . P^g(opening); the gripper points come last.
+    """Hybrid cloud = background U T_base_tcp . P^g(width); the gripper points come last.
 
     Returns ``points`` ((N + M, 3) float32) or ``(points, colors)`` if ``background_colors`` is given (the
     gripper points get ``gripper_color``, RGB in [0, 1]).
     """
     check_points(background_points, "background_points", colors=background_colors)
     T = check_rigid_transform(T_base_tcp, "T_base_tcp").astype(np.float32)
-    gripper_points = template.points(check_opening(opening)) @ T[:3, :3].T + T[:3, 3]
+    gripper_points = template.points(check_width(width)) @ T[:3, :3].T + T[:3, 3]
     points = np.concatenate([background_points.astype(np.float32, copy=False), gripper_points])
     if background_colors is None:
         return points
@@ -123,9 +123,9 @@ def arm_joint_names(joint_names: Sequence[str]) -> tuple[str, ...]:
     return tuple(name for name in joint_names if name not in GRIPPER_JOINT_NAMES)
 
 
-def robot_joint_vector(robot_filter: RobotFilter, joints: ArrayLike, opening: float) -> np.ndarray:
+def robot_joint_vector(robot_filter: RobotFilter, joints: ArrayLike, width: float) -> np.ndarray:
     """Arrange the arm joints (the description's non-gripper joints in its order, rad or m) and the gripper
-    opening into ``robot_filter.joint_names`` order."""
+    width into ``robot_filter.joint_names`` order."""
     arm = arm_joint_names(robot_filter.joint_names)
     joints = np.asarray(joints, dtype=np.float64).reshape(-1)
     if joints.shape != (len(arm),) or not np.isfinite(joints).all():
@@ -134,8 +134,27 @@ def robot_joint_vector(robot_filter: RobotFilter, joints: ArrayLike, opening: fl
             f"{joints.tolist()}"
         )
     values = dict(zip(arm, joints, strict=True))
-    values.update(dict.fromkeys(GRIPPER_JOINT_NAMES, check_opening(opening) / 2))
+    values.update(gripper_joint_positions(robot_filter, width))
     return np.array([values[name] for name in robot_filter.joint_names])
+
+
+def gripper_joint_positions(robot_filter: RobotFilter, width: float) -> dict[str, float]:
+    """{joint name: position} of the gripper open to ``width`` (m).
+
+    A URDF description with a ``tcp`` link and a ``finger_joint`` uses the robot model's mapping
+    (:meth:`~lerobot_lidea.geometry.robot_model.RobotModel.gripper_configuration`: prismatic or 2F-85 knuckle,
+    ``<mimic>`` joints); any other (an MJCF, a URDF without ``tcp``) sets :data:`GRIPPER_JOINT_NAMES` to
+    width / 2, a prismatic parallel gripper.
+    """
+    from lerobot_lidea.geometry.robot_model import TCP_LINK, robot_model  # loaded with the robot filter
+
+    width = check_width(width)
+    urdf_path = robot_filter.description.urdf_path
+    if urdf_path is not None and TCP_LINK in robot_filter.link_names:
+        model = robot_model(urdf_path)
+        if model.finger_type is not None:
+            return model.gripper_configuration(width)
+    return dict.fromkeys(GRIPPER_JOINT_NAMES, width / 2)
 
 
 def _take(keep: np.ndarray, *arrays: np.ndarray | None) -> list[np.ndarray | None]:
@@ -149,7 +168,7 @@ def filter_and_fill(
     K: ArrayLike,
     T_base_cam: ArrayLike,
     T_base_tcp: ArrayLike,
-    opening: float,
+    width: float,
     embodiment: Embodiment | int,
     *,
     rgb: ArrayLike | None = None,
@@ -163,7 +182,7 @@ def filter_and_fill(
 
     Args:
         depth: (H, W) depth in metres (holes 0/NaN/inf dropped). K, T_base_cam: the camera (3x3, 4x4).
-        T_base_tcp, opening: the TCP pose and gripper width (robot proprioception, or the fitted virtual
+        T_base_tcp, width: the TCP pose and gripper width (robot proprioception, or the fitted virtual
             gripper of a human frame, i.e. ``observation.state``).
         embodiment: ``Embodiment.ROBOT`` (needs ``joint_positions``, the arm joints of ``robot_filter``'s
             description in its order, and ``robot_filter``) or
@@ -172,7 +191,7 @@ def filter_and_fill(
     """
     embodiment = check_embodiment(embodiment)
     T_base_tcp = check_rigid_transform(T_base_tcp, "T_base_tcp")
-    opening = check_opening(opening)
+    width = check_width(width)
     depth = np.asarray(to_numpy(depth, "depth"))
     excluded_pixels = None
     if embodiment is Embodiment.HUMAN and params.filter_human:
@@ -208,14 +227,14 @@ def filter_and_fill(
                 "robot_filter and joint_positions are required to filter a robot frame "
                 "(or set params.filter_robot=False)"
             )
-        robot = robot_filter.robot_mask(points, robot_joint_vector(robot_filter, joint_positions, opening))
+        robot = robot_filter.robot_mask(points, robot_joint_vector(robot_filter, joint_positions, width))
         points, colors = _take(~robot, points, colors)
         counts["robot_filtered"] = len(points)
 
     num_background = len(points)
     if params.fill:
         template = template if template is not None else GripperTemplate()
-        filled = fill_gripper(points, T_base_tcp, opening, template, colors, params.gripper_color)
+        filled = fill_gripper(points, T_base_tcp, width, template, colors, params.gripper_color)
         points, colors = filled if colors is not None else (filled, None)
     counts["hybrid"] = len(points)
     is_gripper = np.arange(len(points)) >= num_background

@@ -5,7 +5,7 @@ at the pads' mid-height), z = approach direction (wrist -> fingertips), y = clos
 pad, x = y x z. The geometry is the URDF's gripper collision boxes expressed in that frame:
 
 =============  =========================  ==============================================
-part           size x, y, z (m)           centre in the TCP frame (s = opening width)
+part           size x, y, z (m)           centre in the TCP frame (s = gripper width)
 =============  =========================  ==============================================
 pads (2)       0.022, 0.008, 0.0375       (0, +-(s/2 + 0.004), 0): inner faces at y = +-s/2
 finger links   0.022, 0.010, 0.020        (0, +-(s/2 + 0.013), -0.030)
@@ -28,14 +28,12 @@ BASE_SIZE = (0.075, 0.085, 0.090)
 BASE_CENTER = (0.0, 0.0, -0.085)
 
 
-def check_opening(opening: float, name: str = "opening") -> float:
-    """Raise unless ``opening`` is a finite width within the 2F-85 stroke [0, 0.085] m."""
-    opening = float(opening)
-    if not (math.isfinite(opening) and 0.0 <= opening <= GRIPPER_STROKE_M + 1e-6):
-        raise ValueError(
-            f"{name} must be a width in [0, {GRIPPER_STROKE_M}] m (the 2F-85 stroke), got {opening!r}"
-        )
-    return min(opening, GRIPPER_STROKE_M)
+def check_width(width: float, name: str = "gripper width") -> float:
+    """Raise unless ``width`` is a finite gripper width within the 2F-85 stroke [0, 0.085] m."""
+    width = float(width)
+    if not (math.isfinite(width) and 0.0 <= width <= GRIPPER_STROKE_M + 1e-6):
+        raise ValueError(f"{name} must be in [0, {GRIPPER_STROKE_M}] m (the 2F-85 stroke), got {width!r}")
+    return min(width, GRIPPER_STROKE_M)
 
 
 def box_surface_points(size: tuple[float, float, float], spacing: float) -> np.ndarray:
@@ -55,7 +53,7 @@ def box_surface_points(size: tuple[float, float, float], spacing: float) -> np.n
 
 
 class GripperTemplate:
-    """Surface-sampled 2F-85 point cloud in the TCP frame as a function of the opening width.
+    """Surface-sampled 2F-85 point cloud in the TCP frame as a function of the gripper width.
 
     Args:
         spacing: maximum distance (m) between neighbouring samples on each face; deterministic.
@@ -69,21 +67,21 @@ class GripperTemplate:
         self._finger_link = box_surface_points(FINGER_LINK_SIZE, spacing)
         self._base = box_surface_points(BASE_SIZE, spacing) + np.asarray(BASE_CENTER)
 
-    def pad_centers(self, opening: float) -> np.ndarray:
+    def pad_centers(self, width: float) -> np.ndarray:
         """(2, 3) centres of the left (+y) and right (-y) pads in the TCP frame."""
-        offset = check_opening(opening) / 2 + PAD_SIZE[1] / 2
+        offset = check_width(width) / 2 + PAD_SIZE[1] / 2
         return np.array([[0.0, offset, 0.0], [0.0, -offset, 0.0]])
 
-    def points(self, opening: float) -> np.ndarray:
-        """(M, 3) float32 template points in the TCP frame for an opening width in [0, 0.085] m."""
-        half_opening = check_opening(opening) / 2
+    def points(self, width: float) -> np.ndarray:
+        """(M, 3) float32 template points in the TCP frame for a gripper width in [0, 0.085] m."""
+        half_width = check_width(width) / 2
         parts = [self._base]
         for side in (1.0, -1.0):
-            pad_center = (0.0, side * (half_opening + PAD_SIZE[1] / 2), 0.0)
-            link_center = (0.0, side * (half_opening + PAD_SIZE[1] + FINGER_LINK_SIZE[1] / 2), FINGER_LINK_Z)
+            pad_center = (0.0, side * (half_width + PAD_SIZE[1] / 2), 0.0)
+            link_center = (0.0, side * (half_width + PAD_SIZE[1] + FINGER_LINK_SIZE[1] / 2), FINGER_LINK_Z)
             parts += [self._pad + pad_center, self._finger_link + link_center]
         return np.concatenate(parts).astype(np.float32)
 
     def __len__(self) -> int:
-        """Number of points (independent of the opening)."""
+        """Number of points (independent of the width)."""
         return len(self._base) + 2 * (len(self._pad) + len(self._finger_link))

@@ -1,4 +1,4 @@
-"""Fit the virtual gripper (TCP pose + opening) to 21 hand keypoints (OpenPose order, metres).
+"""Fit the virtual gripper (TCP pose + width) to 21 hand keypoints (OpenPose order, metres).
 
 Orientation from the hand: approach a = from the knuckles (mean of the index/middle MCPs 5 and 9, or the
 wrist 0) to the tip midpoint; closing axis y = the thumb tip (4) -> index tip (8) line wherever the tips are
@@ -8,10 +8,10 @@ after orthogonalising it against a (the knuckles' ~9 cm baseline goes first), an
 two linearly in the tip distance. z = a made orthogonal to y; x = y x z. On a hand whose knuckles are
 symmetric about the pinch both give the same frame.
 
-Opening = clamp(|p8 - p4| - tip_bias, 0, stroke): with the default bias of one pad thickness, the template's
+Width = clamp(|p8 - p4| - tip_bias, 0, stroke): with the default bias of one pad thickness, the template's
 pad centres land exactly on the two fingertips. Position: the translation minimising the squared distances of
 the left/right pad centres to the index/thumb tips, which for the symmetric pads is the tip midpoint (also
-when the opening is clamped).
+when the width is clamped).
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def fit_gripper_to_hand(
     tip_bias: float = DEFAULT_TIP_BIAS_M,
     approach_from: Literal["mcp", "wrist"] = "mcp",
 ) -> tuple[np.ndarray, float]:
-    """(21, 3) keypoints (or (63,)) in a frame F -> (T_F_tcp (4, 4) float64, opening width m).
+    """(21, 3) keypoints (or (63,)) in a frame F -> (T_F_tcp (4, 4) float64, gripper width m).
 
     Raises ValueError on NaN/inf keypoints, a degenerate hand (coincident tips, approach along the tips) or a
     ``tip_bias`` that is not a finite width >= 0 (metres).
@@ -88,8 +88,8 @@ def fit_gripper_to_hand(
     T = np.eye(4)
     T[:3, :3] = np.stack([np.cross(y_axis, z_axis), y_axis, z_axis], axis=1)
     T[:3, 3] = tip_center
-    opening = float(np.clip(tip_distance - tip_bias, 0.0, GRIPPER_STROKE_M))
-    return T, opening
+    width = float(np.clip(tip_distance - tip_bias, 0.0, GRIPPER_STROKE_M))
+    return T, width
 
 
 def _gaussian_rotation_smoothing(rotations: Rotation, sigma: float) -> Rotation:
@@ -111,11 +111,11 @@ def fit_gripper_to_hand_sequence(
     tip_bias: float = DEFAULT_TIP_BIAS_M,
     approach_from: Literal["mcp", "wrist"] = "mcp",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(T, 21, 3) keypoints -> ((T, 4, 4) TCP poses, (T,) openings), temporally smoothed.
+    """(T, 21, 3) keypoints -> ((T, 4, 4) TCP poses, (T,) widths), temporally smoothed.
 
     A frame with any NaN keypoint is missing: it takes the fit of the previous observed frame (carry-forward;
     leading missing frames take the first observed one). With ``smoothing`` = sigma > 0 (frames), positions
-    and openings are Gaussian-filtered and rotations replaced by Gaussian-weighted SO(3) means (edges: nearest
+    and widths are Gaussian-filtered and rotations replaced by Gaussian-weighted SO(3) means (edges: nearest
     frame repeated). Raises ValueError if every frame is missing.
     """
     keypoints = _check_keypoints(keypoints, sequence=True)
@@ -131,11 +131,11 @@ def fit_gripper_to_hand_sequence(
     source = np.maximum.accumulate(np.where(observed, np.arange(len(keypoints)), -1))
     source[source < 0] = np.flatnonzero(observed)[0]
     poses = np.stack([fits[t][0] for t in source])
-    openings = np.array([fits[t][1] for t in source])
+    widths = np.array([fits[t][1] for t in source])
     if smoothing > 0 and len(keypoints) > 1:
         poses[:, :3, 3] = gaussian_filter1d(poses[:, :3, 3], smoothing, axis=0, mode="nearest")
-        openings = np.clip(gaussian_filter1d(openings, smoothing, mode="nearest"), 0.0, GRIPPER_STROKE_M)
+        widths = np.clip(gaussian_filter1d(widths, smoothing, mode="nearest"), 0.0, GRIPPER_STROKE_M)
         poses[:, :3, :3] = _gaussian_rotation_smoothing(
             Rotation.from_matrix(poses[:, :3, :3]), smoothing
         ).as_matrix()
-    return poses, openings
+    return poses, widths

@@ -64,6 +64,7 @@ class RobotDescription:
     chain_joint_scale: np.ndarray  # (K,)
     chain_joint_offset: np.ndarray  # (K,)
     shapes: tuple[CollisionShape, ...]
+    urdf_path: Path | None = None  # the URDF it was read from (None: an MJCF)
 
     @classmethod
     def from_urdf(cls, path: str | Path, mesh_dir: str | Path | None = None) -> RobotDescription:
@@ -126,6 +127,7 @@ class RobotDescription:
             affine=affine,
             shapes=shapes,
             path=path,
+            urdf_path=path,
         )
 
     @classmethod
@@ -199,6 +201,7 @@ class RobotDescription:
         affine: list[tuple[int, float, float]],
         shapes: tuple[CollisionShape, ...],
         path: Path,
+        urdf_path: Path | None = None,
     ) -> RobotDescription:
         if not shapes:
             raise ValueError(f"{path}: the robot has no collision geometry to filter with")
@@ -215,6 +218,7 @@ class RobotDescription:
             chain_joint_scale=np.asarray(scale, dtype=np.float64),
             chain_joint_offset=np.asarray(offset, dtype=np.float64),
             shapes=shapes,
+            urdf_path=urdf_path,
         )
 
 

@@ -1,10 +1,11 @@
-"""The arm + gripper of the data contract, built once from a URDF: FK to ``tcp``, joint limits, the gripper's
-width -> finger-joint mapping, the URDF -> MuJoCo ``MjSpec`` preparation and the IK interface.
+"""An arm + gripper, built once from a URDF: FK to ``tcp``, joint limits, the gripper's width -> finger-joint
+mapping, the URDF -> MuJoCo ``MjSpec`` preparation and the IK interface.
 
 Every layer that needs the robot's kinematics (``sim/``, ``convert/``, ``robot/``) takes them from here. The
-arm's joints are read from the serial chain to ``tcp`` and must be the contract's ``joint1..joint7``. The
-gripper's driving joint is ``finger_joint``: a prismatic one is half the opening (the repo's model), a
-revolute one is the 2F-85 knuckle angle; ``<mimic>`` joints follow their multiplier and offset.
+arm's joints are the movable joints of the serial chain to ``tcp``, in chain order (any number; the default
+Rizon 4's are ``joint1..joint7``, the contract's default joint names). The gripper's driving joint is
+``finger_joint``: a prismatic one is half the width (the repo's model), a revolute one is the 2F-85 knuckle
+angle; ``<mimic>`` joints follow their multiplier and offset.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 import pytorch_kinematics as pk
 import torch
 
-from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, JOINT_NAMES
+from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M
 
 TCP_LINK = "tcp"
 FINGER_JOINT = "finger_joint"
@@ -35,7 +36,7 @@ def default_urdf_path() -> Path:
 
 
 def robotiq_knuckle_angle(width_m: float) -> float:
-    """2F-85 knuckle angle (rad, 0 = open) for an opening width (inverse of its four-bar linkage)."""
+    """2F-85 knuckle angle (rad, 0 = open) for a gripper width (inverse of its four-bar linkage)."""
     width = float(np.clip(width_m, 0.0, GRIPPER_STROKE_M))
     return float(np.clip(0.715 - math.asin(np.clip((width - 0.010) / 0.1143, -1.0, 1.0)), 0.0, 0.8))
 
@@ -44,7 +45,7 @@ def robotiq_knuckle_angle(width_m: float) -> float:
 class IKResult:
     """An IK solution and its remaining TCP error."""
 
-    joints: np.ndarray  # (7,) rad
+    joints: np.ndarray  # (num_joints,) rad
     position_error_m: float
     rotation_error_rad: float
 
@@ -70,11 +71,8 @@ class RobotModel:
         self.urdf_path = urdf_path
         self.chain = pk.build_serial_chain_from_urdf(urdf_path.read_text(), TCP_LINK).to(dtype=torch.float64)
         self.joint_names: list[str] = self.chain.get_joint_parameter_names()
-        if self.joint_names != JOINT_NAMES:
-            raise ValueError(
-                f"{urdf_path}: the chain to {TCP_LINK!r} has joints {self.joint_names}, "
-                f"expected {JOINT_NAMES}"
-            )
+        if not self.joint_names:
+            raise ValueError(f"{urdf_path}: the chain to {TCP_LINK!r} has no movable joint")
         lower, upper = self.chain.get_joint_limits()
         self.joint_lower = np.asarray(lower, dtype=np.float64)
         self.joint_upper = np.asarray(upper, dtype=np.float64)
@@ -88,32 +86,56 @@ class RobotModel:
         }
 
     @property
+    def num_joints(self) -> int:
+        """Number of arm joints (the movable joints of the chain to ``tcp``)."""
+        return len(self.joint_names)
+
+    def check_joints(self, joint_positions: np.ndarray) -> np.ndarray:
+        """``joint_positions`` as a float64 (num_joints,) array; raises naming the URDF and its joints."""
+        q = np.asarray(joint_positions, dtype=np.float64)
+        if q.shape != (self.num_joints,):
+            raise ValueError(
+                f"{self.urdf_path}: joint positions must have shape ({self.num_joints},), one per joint "
+                f"{self.joint_names}, got shape {q.shape}"
+            )
+        return q
+
+    @property
     def gripper_joints(self) -> tuple[str, ...]:
         """``finger_joint`` and the joints that mimic it."""
         followers = (name for name, (source, _, _) in self.mimic.items() if source == FINGER_JOINT)
         return (FINGER_JOINT, *followers)
 
     def tcp_pose(self, joint_positions: np.ndarray) -> np.ndarray:
-        """``q (7,) rad -> T_base_tcp (4, 4)``."""
-        q = torch.as_tensor(np.asarray(joint_positions, dtype=np.float64))
+        """``q (num_joints,) rad -> T_base_tcp (4, 4)``."""
+        q = torch.as_tensor(self.check_joints(joint_positions))
         return self.chain.forward_kinematics(q).get_matrix()[0].numpy()
 
     def tcp_position(self, joint_positions: np.ndarray) -> np.ndarray:
-        """``q (7,) rad -> p_base_tcp (3,)``."""
+        """``q (num_joints,) rad -> p_base_tcp (3,)``."""
         return self.tcp_pose(joint_positions)[:3, 3]
 
     def finger_target(self, width_m: float) -> float:
-        """Opening width (m, clipped to the stroke) -> ``finger_joint`` position (m or rad)."""
+        """Gripper width (m, clipped to the stroke) -> ``finger_joint`` position (m or rad)."""
         if self.finger_type is None:
             raise ValueError(f"{self.urdf_path} has no {FINGER_JOINT!r} (the gripper's driving joint)")
         if self.finger_type == "prismatic":
             return float(np.clip(width_m, 0.0, GRIPPER_STROKE_M)) / 2
         return robotiq_knuckle_angle(width_m)
 
+    def gripper_configuration(self, width_m: float) -> dict[str, float]:
+        """{joint name: position} of ``finger_joint`` and the joints that mimic it, open to ``width_m``."""
+        finger = self.finger_target(width_m)
+        values = {FINGER_JOINT: finger}
+        for name in self.gripper_joints[1:]:
+            _, multiplier, offset = self.mimic[name]
+            values[name] = multiplier * finger + offset
+        return values
+
     def configuration(self, joints: np.ndarray, width_m: float) -> dict[str, float]:
-        """{joint name: position} of the whole robot: the arm at ``joints`` (7,) rad, the gripper (with its
-        mimic joints) open to ``width_m``."""
-        values = dict(zip(self.joint_names, np.asarray(joints, dtype=float), strict=True))
+        """{joint name: position} of the whole robot: the arm at ``joints`` (num_joints,) rad, the gripper
+        (with its mimic joints) open to ``width_m``."""
+        values = dict(zip(self.joint_names, self.check_joints(joints), strict=True))
         values[FINGER_JOINT] = self.finger_target(width_m)
         for name, (source, multiplier, offset) in self.mimic.items():
             values[name] = multiplier * values.get(source, 0.0) + offset

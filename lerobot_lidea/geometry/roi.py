@@ -28,10 +28,10 @@ def _gripper_template() -> GripperTemplate:
     return GripperTemplate()
 
 
-def gripper_pad_corners(T_frame_tcp: np.ndarray, opening: float) -> np.ndarray:
-    """(16, 3) corners of the two gripper pads at an opening width (m), in the frame of ``T_frame_tcp``."""
+def gripper_pad_corners(T_frame_tcp: np.ndarray, width: float) -> np.ndarray:
+    """(16, 3) corners of the two gripper pads at a gripper width (m), in the frame of ``T_frame_tcp``."""
     corners = _BOX_SIGNS * (np.asarray(PAD_SIZE) / 2)
-    pads_tcp = np.concatenate([corners + center for center in _gripper_template().pad_centers(opening)])
+    pads_tcp = np.concatenate([corners + center for center in _gripper_template().pad_centers(width)])
     return pads_tcp @ T_frame_tcp[:3, :3].T + T_frame_tcp[:3, 3]
 
 
@@ -50,14 +50,14 @@ def nearest_object_corners(
 def roi_box(
     camera: PinholeCamera,
     T_base_tcp: np.ndarray,
-    opening: float,
+    width: float,
     object_corners_base: np.ndarray | None = None,
     margin_px: float = ROI_MARGIN_PX,
 ) -> np.ndarray:
     """(4,) float32 ``[x_min, y_min, x_max, y_max]`` pixels around the gripper pads at ``T_base_tcp`` and
     ``object_corners_base`` (both in the frame of ``camera.T_base_cam``; an identity ``T_base_cam`` takes
     camera-frame poses). Points behind the camera are left out; the whole image when none is in front."""
-    points_base = gripper_pad_corners(T_base_tcp, opening)
+    points_base = gripper_pad_corners(T_base_tcp, width)
     if object_corners_base is not None:
         points_base = np.concatenate([points_base, object_corners_base])
     T_cam_base = np.linalg.inv(camera.T_base_cam)

@@ -55,7 +55,7 @@ def rot6d_to_matrix(rot6d: ArrayLike) -> ArrayLike:
 
 
 def pose_to_tcp_vector(T_base_tcp: ArrayLike, width: ArrayLike | float) -> ArrayLike:
-    """(..., 4, 4) TCP pose and (...,) opening width -> (..., 10) ``[x, y, z, r6, width]``."""
+    """(..., 4, 4) TCP pose and (...,) gripper width -> (..., 10) ``[x, y, z, r6, width]``."""
     _check_last_dims(T_base_tcp, (4, 4), "T_base_tcp")
     position = T_base_tcp[..., :3, 3]
     rot6d = matrix_to_rot6d(T_base_tcp[..., :3, :3])

@@ -234,15 +234,15 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
             raise ValueError(
                 f"{contract.STATE_KEY}[{b}] contains NaN or inf values: {state.tolist()}{self._origin(b)}"
             )
-        T_base_tcp, opening = tcp_vector_to_pose(state)
-        opening = float(opening)
+        T_base_tcp, width = tcp_vector_to_pose(state)
+        width = float(width)
         stroke = contract.GRIPPER_STROKE_M
-        if not (np.isfinite(opening) and -WIDTH_TOLERANCE_M <= opening <= stroke + WIDTH_TOLERANCE_M):
+        if not (np.isfinite(width) and -WIDTH_TOLERANCE_M <= width <= stroke + WIDTH_TOLERANCE_M):
             raise ValueError(
                 f"{contract.STATE_KEY}[{b}] gripper width (last value) must be in [0, {stroke}] m, the 2F-85 "
-                f"stroke, got {opening!r}{self._origin(b)}"
+                f"stroke, got {width!r}{self._origin(b)}"
             )
-        return T_base_tcp, float(np.clip(opening, 0.0, stroke))
+        return T_base_tcp, float(np.clip(width, 0.0, stroke))
 
     def _frame_cloud(
         self, observation: dict[str, torch.Tensor], b: int, params: FilterAndFillParams
@@ -253,7 +253,7 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
         rgb = self._required(observation, contract.rgb_key(cam), "colour image")[b]
         K = self._required(observation, contract.intrinsics_key(cam), "camera intrinsics")[b]
         T_base_cam = self._required(observation, contract.extrinsics_key(cam), "camera extrinsics")[b]
-        T_base_tcp, opening = self._tcp(observation, b)
+        T_base_tcp, width = self._tcp(observation, b)
         embodiment = observation.get(contract.EMBODIMENT_KEY)
         embodiment = (
             Embodiment.ROBOT
@@ -276,7 +276,7 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
             K.detach().cpu().numpy(),
             T_base_cam.detach().cpu().numpy(),
             T_base_tcp,
-            opening,
+            width,
             embodiment,
             rgb=rgb.detach().cpu().float().permute(1, 2, 0).numpy(),
             joint_positions=joints,
@@ -299,9 +299,9 @@ class FilterAndFillProcessorStep(ObservationProcessorStep):
         points, colors = self.cache.background(row)
         num_background = len(points)
         if self.fill_gripper:
-            T_base_tcp, opening = self._tcp(observation, b)
+            T_base_tcp, width = self._tcp(observation, b)
             points, colors = fill_gripper_points(
-                points, T_base_tcp, opening, self._template, colors, self._params.gripper_color
+                points, T_base_tcp, width, self._template, colors, self._params.gripper_color
             )
         return HybridCloud(points, colors, is_gripper=np.arange(len(points)) >= num_background)
 

@@ -40,7 +40,7 @@ class MotionLimitsConfig:
 
     max_step_translation_m: float = 0.03
     max_step_rotation_rad: float = 0.15
-    max_step_opening_m: float = 0.03
+    max_step_width_m: float = 0.03
     max_step_joint_rad: float = 0.10
     # NRT Cartesian motion-force command limits (flexivrdk NrtCartesianCmd).
     max_linear_vel: float = 0.3
@@ -110,7 +110,7 @@ class FlexivRizon4Config(RobotConfig):
     enable_timeout_s: float = 30.0
     go_home_on_connect: bool = True
     home_joints_deg: tuple[float, float, float, float, float, float, float] = contract.HOME_JOINTS_DEG
-    home_opening_m: float = contract.GRIPPER_STROKE_M
+    home_width_m: float = contract.GRIPPER_STROKE_M
     home_timeout_s: float = 30.0
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
     limits: MotionLimitsConfig = field(default_factory=MotionLimitsConfig)
@@ -134,8 +134,8 @@ class FlexivRizon4Config(RobotConfig):
             raise ValueError(
                 f"--robot.gripper.type must be one of {GRIPPER_TYPES}, got {self.gripper.type!r}"
             )
-        if not 0.0 <= self.home_opening_m <= contract.GRIPPER_STROKE_M:
-            raise ValueError(f"--robot.home_opening_m must be in [0, {contract.GRIPPER_STROKE_M}]")
+        if not 0.0 <= self.home_width_m <= contract.GRIPPER_STROKE_M:
+            raise ValueError(f"--robot.home_width_m must be in [0, {contract.GRIPPER_STROKE_M}]")
         if self.watchdog.command_deadline_s is None:
             self.watchdog.command_deadline_s = 0.5 if self.backend == "real" else 5.0
         if self.backend == "sim" and not self.cameras:

@@ -133,7 +133,7 @@ class FlexivRizon4(Robot):
             step=StepLimits(
                 translation_m=limits.max_step_translation_m,
                 rotation_rad=limits.max_step_rotation_rad,
-                opening_m=limits.max_step_opening_m,
+                width_m=limits.max_step_width_m,
                 joint_rad=limits.max_step_joint_rad,
             ),
             max_outside_workspace_m=self.config.workspace.max_outside_m,
@@ -211,7 +211,7 @@ class FlexivRizon4(Robot):
                 self.arm.move_home(
                     np.deg2rad(self.config.home_joints_deg), self._joint_limits, self.config.home_timeout_s
                 )
-                self.gripper.move(self.config.home_opening_m)
+                self.gripper.move(self.config.home_width_m)
             self._watchdog.start()
         except BaseException:
             self._shutdown()

@@ -1,11 +1,11 @@
 """Action safety filter: every command is validated and clamped here before it reaches an arm backend.
 
 Pure functions of (target, measured state, limits), so they are easy to property-test. The invariants, for a
-measured TCP position ``p_m``, rotation ``R_m`` and opening ``w_m``, and ``r = clamp_box(p_m)``:
+measured TCP position ``p_m``, rotation ``R_m`` and gripper width ``w_m``, and ``r = clamp_box(p_m)``:
 
 * the commanded position lies in the workspace box and ``||p_cmd - r|| <= max_step_translation_m``;
 * the commanded rotation is a proper rotation within ``max_step_rotation_rad`` of ``R_m``;
-* the commanded opening lies in ``[0, stroke]`` and within ``max_step_opening_m`` of ``clip(w_m)``;
+* the commanded width lies in ``[0, stroke]`` and within ``max_step_width_m`` of ``clip(w_m)``;
 * joint commands lie in the (margin-shrunk) joint limits, within ``max_step_joint_rad`` of the clipped
   measured joints per joint, and their forward kinematics put the TCP in the workspace box.
 
@@ -22,15 +22,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, NUM_JOINTS, STATE_DIM
+from lerobot_lidea.dataset.contract import GRIPPER_STROKE_M, STATE_DIM
 from lerobot_lidea.geometry.rotations import rot6d_to_matrix
 from lerobot_lidea.robot.errors import UnsafeActionError
 
 # Tolerance of range checks on values that are then clamped (a policy may overshoot the stroke slightly).
-_OPENING_REFUSE_MARGIN_M = 0.01
+_WIDTH_REFUSE_MARGIN_M = 0.01
 _MIN_ROT6D_ROW_NORM = 1e-3
 _MIN_ROT6D_SIN_ANGLE = 1e-3
-_MAX_ABS_VALUE = 1e3  # no position (m), angle (rad), rot6d entry or opening is ever this large
+_MAX_ABS_VALUE = 1e3  # no position (m), angle (rad), rot6d entry or gripper width is ever this large
 
 
 @dataclass(frozen=True)
@@ -73,11 +73,11 @@ class StepLimits:
 
     translation_m: float
     rotation_rad: float
-    opening_m: float
+    width_m: float
     joint_rad: float
 
     def __post_init__(self) -> None:
-        for name in ("translation_m", "rotation_rad", "opening_m", "joint_rad"):
+        for name in ("translation_m", "rotation_rad", "width_m", "joint_rad"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"step limit {name} must be a positive number, got {value!r}")
@@ -85,7 +85,7 @@ class StepLimits:
 
 @dataclass(frozen=True)
 class TcpCommand:
-    """A validated TCP target in the base frame and a gripper opening width (metres)."""
+    """A validated TCP target in the base frame and a gripper width (metres)."""
 
     position: np.ndarray
     rotation: np.ndarray
@@ -102,7 +102,7 @@ class TcpCommand:
 
 @dataclass(frozen=True)
 class JointCommand:
-    """Validated joint positions (rad) and a gripper opening width (metres)."""
+    """Validated joint positions (rad) and a gripper width (metres)."""
 
     positions: np.ndarray
     width: float
@@ -145,7 +145,7 @@ class ActionSafetyFilter:
         step: per-command limits relative to the measured state.
         max_outside_workspace_m: targets farther than this outside the box are refused rather than clamped.
         measured_tolerance_m: if the *measured* TCP is farther than this outside the box, motion is refused.
-        joint_lower / joint_upper: joint limits (rad) commands are clipped to.
+        joint_lower / joint_upper: joint limits (rad) commands are clipped to, one per arm joint.
         max_joint_overshoot_rad: joint targets beyond the limits by more than this are refused.
         tcp_position_fn: forward kinematics ``q -> TCP position`` used to keep joint commands in the box.
     """
@@ -172,16 +172,16 @@ class ActionSafetyFilter:
         self.tcp_position_fn = tcp_position_fn
         self.stroke_m = stroke_m
 
-    # ------------------------------------------------------------------ opening
-    def _opening(self, target_width: float, measured_width: float) -> tuple[float, bool]:
-        if not -_OPENING_REFUSE_MARGIN_M <= target_width <= self.stroke_m + _OPENING_REFUSE_MARGIN_M:
+    # ------------------------------------------------------------------ gripper width
+    def _filter_width(self, target_width: float, measured_width: float) -> tuple[float, bool]:
+        if not -_WIDTH_REFUSE_MARGIN_M <= target_width <= self.stroke_m + _WIDTH_REFUSE_MARGIN_M:
             raise UnsafeActionError(
-                f"gripper opening {target_width:.4f} m is outside [0, {self.stroke_m}] m (more than "
-                f"{_OPENING_REFUSE_MARGIN_M} m off: a unit mistake?)"
+                f"gripper width {target_width:.4f} m is outside [0, {self.stroke_m}] m (more than "
+                f"{_WIDTH_REFUSE_MARGIN_M} m off: a unit mistake?)"
             )
         target = float(np.clip(target_width, 0.0, self.stroke_m))
         reference = float(np.clip(measured_width, 0.0, self.stroke_m))
-        delta = float(np.clip(target - reference, -self.step.opening_m, self.step.opening_m))
+        delta = float(np.clip(target - reference, -self.step.width_m, self.step.width_m))
         command = float(np.clip(reference + delta, 0.0, self.stroke_m))
         return command, abs(command - target_width) > 1e-9
 
@@ -226,7 +226,7 @@ class ActionSafetyFilter:
             rotvec *= self.step.rotation_rad / angle
         rotation_cmd = R_measured @ Rotation.from_rotvec(rotvec).as_matrix()
 
-        width_cmd, width_clamped = self._opening(width, measured_width)
+        width_cmd, width_clamped = self._filter_width(width, measured_width)
         clamped = bool(np.linalg.norm(position_cmd - position) > 1e-9 or rotation_clamped or width_clamped)
         return TcpCommand(position=position_cmd, rotation=rotation_cmd, width=width_cmd, clamped=clamped)
 
@@ -261,8 +261,8 @@ class ActionSafetyFilter:
     ) -> JointCommand:
         """Validate and clamp joint targets; the resulting TCP must stay in the workspace box."""
         lower, upper = self._require_joint_limits()
-        q = _as_finite_vector(target_q, NUM_JOINTS, "joint action")
-        width = float(_as_finite_vector([target_width], 1, "gripper opening")[0])
+        q = _as_finite_vector(target_q, len(lower), "joint action")
+        width = float(_as_finite_vector([target_width], 1, "gripper width")[0])
         overshoot = np.maximum(lower - q, q - upper)
         if np.any(overshoot > self.max_joint_overshoot_rad):
             joint = int(np.argmax(overshoot)) + 1
@@ -279,7 +279,7 @@ class ActionSafetyFilter:
                 f"joint target puts the TCP at {np.round(tcp, 3).tolist()}, outside the workspace box "
                 f"{self.workspace.min_xyz}..{self.workspace.max_xyz}"
             )
-        width_cmd, width_clamped = self._opening(width, measured_width)
+        width_cmd, width_clamped = self._filter_width(width, measured_width)
         clamped = bool(np.any(np.abs(q_cmd - q) > 1e-9) or width_clamped)
         return JointCommand(positions=q_cmd, width=width_cmd, clamped=clamped)
 

@@ -62,13 +62,13 @@ def cross_embodiment_alignment(
     )
     K, T_base_cam = sim.camera.K, sim.camera.T_base_cam
     human_frame = sim.render(depth=True, hand_mask=True)
-    T_base_tcp, opening = fit_gripper_to_hand(sim.hand_keypoints())
-    with pseudo_robot(sim, T_base_tcp, opening) as posed:
+    T_base_tcp, width = fit_gripper_to_hand(sim.hand_keypoints())
+    with pseudo_robot(sim, T_base_tcp, width) as posed:
         robot_depth = sim.render(depth=True, hand_mask=False)["depth"]
     robot_filter = _robot_filter(sim.config.urdf_path, robot_margin)
 
     def clouds(depth, embodiment, **kwargs):
-        common = dict(depth=depth, K=K, T_base_cam=T_base_cam, T_base_tcp=T_base_tcp, opening=opening)
+        common = dict(depth=depth, K=K, T_base_cam=T_base_cam, T_base_tcp=T_base_tcp, width=width)
         hybrid = filter_and_fill(**common, embodiment=embodiment, params=params, **kwargs)
         raw = filter_and_fill(**common, embodiment=embodiment, params=raw_params, **kwargs)
         return hybrid.points, raw.points

@@ -2,7 +2,7 @@
 
 The same task waypoints drive the robot (through the TCP controller) and the human hand (kinematically), so
 the two demonstrate the same strategy; :class:`~lerobot_lidea.sim.motion.MotionStyle` gives each episode its
-randomised, embodiment-typical variation. Segments follow minimum-jerk profiles (position and opening
+randomised, embodiment-typical variation. Segments follow minimum-jerk profiles (position and width
 interpolated, orientation slerped); humans add a smooth tremor.
 """
 
@@ -41,8 +41,8 @@ class ScriptedExpert:
             sim.embodiment, rng, home_yaw, np.asarray(sim.config.shoulder_position[:2]), workspace_xy
         )
         self._waypoints = sim.task.expert_waypoints(sim, self.style)
-        T, opening = sim.agent_tcp_pose(), sim.agent_opening()
-        self._from: tuple[np.ndarray, float] = (T, opening)
+        T, width = sim.agent_tcp_pose(), sim.agent_width()
+        self._from: tuple[np.ndarray, float] = (T, width)
         self._target: Waypoint | None = None
         self._elapsed = 0.0
         self._tremor = np.zeros(3)
@@ -51,7 +51,7 @@ class ScriptedExpert:
 
     def _next_waypoint(self) -> None:
         if self._target is not None:
-            self._from = (self._target.T_base_tcp, self._target.opening)
+            self._from = (self._target.T_base_tcp, self._target.width)
         self._target = next(self._waypoints, None)
         self._elapsed = 0.0
         if self._target is None:
@@ -63,7 +63,7 @@ class ScriptedExpert:
     def act(self) -> np.ndarray:
         """The TCP target (x, y, z, r6, width) at the end of the next control period."""
         if self.done:
-            T, opening = self._from
+            T, width = self._from
         else:
             self._elapsed += self.dt
             waypoint = self._target
@@ -71,7 +71,7 @@ class ScriptedExpert:
             T = np.eye(4)
             T[:3, 3] = (1 - s) * self._from[0][:3, 3] + s * waypoint.T_base_tcp[:3, 3]
             T[:3, :3] = self._slerp([s]).as_matrix()[0]
-            opening = (1 - s) * self._from[1] + s * waypoint.opening
+            width = (1 - s) * self._from[1] + s * waypoint.width
             if self._elapsed >= waypoint.duration + waypoint.hold - 1e-9:
                 self._next_waypoint()
         if self.style.embodiment is Embodiment.HUMAN:
@@ -79,4 +79,4 @@ class ScriptedExpert:
             self._tremor = 0.7 * self._tremor + self.style.rng.normal(0.0, self.style.tremor, size=3)
             T = T.copy()
             T[:3, 3] += self._tremor
-        return pose_to_tcp_vector(T, float(np.clip(opening, 0.0, 0.085))).astype(np.float32)
+        return pose_to_tcp_vector(T, float(np.clip(width, 0.0, 0.085))).astype(np.float32)

@@ -8,7 +8,7 @@ exactly at ``PINCH_CENTER_H -+ aperture / 2 * PINCH_AXIS_H``, a fixed line perpe
 approach; the other fingers stay tucked in a fist. Hence the virtual gripper that
 :func:`lerobot_lidea.geometry.fit_gripper_to_hand` fits to the keypoints is a *fixed* frame of the hand, with
 its pads on the fingertips, and :meth:`HandSkeleton.keypoints_for_gripper` inverts the fit exactly: given a
-TCP pose and an opening it returns keypoints whose fitted gripper is that pose and opening.
+TCP pose and a gripper width it returns keypoints whose fitted gripper is that pose and width.
 
 In MuJoCo the hand is a set of mocap bodies (one capsule per bone, an ellipsoid palm, a forearm capsule)
 placed from the keypoints every physics substep, skin-coloured. Fingers and palm collide with objects; the
@@ -178,20 +178,20 @@ class HandSkeleton:
         # aperture.
         self.T_H_tcp, _ = fit_gripper_to_hand(self.keypoints_table_H[0])
 
-    def posture(self, opening: float) -> HandPosture:
-        """Keypoints (hand frame) whose fitted gripper opening is ``opening`` (clamped to the range)."""
-        aperture = float(np.clip(opening + DEFAULT_TIP_BIAS_M, self.apertures[0], self.apertures[-1]))
+    def posture(self, width: float) -> HandPosture:
+        """Keypoints (hand frame) whose fitted gripper width is ``width`` (clamped to the range)."""
+        aperture = float(np.clip(width + DEFAULT_TIP_BIAS_M, self.apertures[0], self.apertures[-1]))
         i = int(np.clip(np.searchsorted(self.apertures, aperture) - 1, 0, len(self.apertures) - 2))
         t = (aperture - self.apertures[i]) / (self.apertures[i + 1] - self.apertures[i])
         keypoints = (1 - t) * self.keypoints_table_H[i] + t * self.keypoints_table_H[i + 1]
         return HandPosture(aperture=aperture, keypoints_H=keypoints)
 
-    def keypoints_for_gripper(self, T_base_tcp: np.ndarray, opening: float) -> tuple[np.ndarray, np.ndarray]:
+    def keypoints_for_gripper(self, T_base_tcp: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
         """(21, 3) base-frame keypoints and the wrist pose ``T_base_H`` realising a virtual gripper pose.
 
         The fit is rigid-motion equivariant, so the keypoints' fitted gripper is exactly ``T_base_tcp``.
         """
-        keypoints_H = self.posture(opening).keypoints_H
+        keypoints_H = self.posture(width).keypoints_H
         T_base_H = T_base_tcp @ self.T_tcp_H
         return keypoints_H @ T_base_H[:3, :3].T + T_base_H[:3, 3], T_base_H
 

@@ -18,10 +18,10 @@ from lerobot_lidea.dataset.contract import Embodiment
 
 @dataclass
 class Waypoint:
-    """Reach TCP pose ``T_base_tcp`` with gripper ``opening`` over ``duration`` s, then hold ``hold`` s."""
+    """Reach TCP pose ``T_base_tcp`` with gripper ``width`` over ``duration`` s, then hold ``hold`` s."""
 
     T_base_tcp: np.ndarray
-    opening: float
+    width: float
     duration: float
     hold: float = 0.0
 

@@ -32,7 +32,7 @@ class PseudoRobotPose:
     """Where the pseudo-robot was posed: the fitted gripper, the arm's IK solution and its TCP error."""
 
     T_base_tcp: np.ndarray
-    opening: float
+    width: float
     joints: np.ndarray
     ik_position_error_m: float
     ik_rotation_error_rad: float
@@ -40,29 +40,29 @@ class PseudoRobotPose:
 
 @contextlib.contextmanager
 def pseudo_robot(
-    sim: TabletopSim, T_base_tcp: np.ndarray, opening: float, q_start=None
+    sim: TabletopSim, T_base_tcp: np.ndarray, width: float, q_start=None
 ) -> Iterator[PseudoRobotPose]:
-    """Temporarily replace the hand by the arm posed (IK) at ``T_base_tcp``, the gripper at ``opening``."""
+    """Temporarily replace the hand by the arm posed (IK) at ``T_base_tcp``, the gripper at ``width``."""
     saved_state = sim.get_state()
     saved_embodiment = sim.embodiment
     q_start = sim.joint_positions() if q_start is None else q_start
     ik = sim.controller.solve(T_base_tcp, q_start)
     try:
-        sim.robot_model.pose(sim.model, sim.data, ik.joints, opening, prefix=ROBOT_PREFIX)
+        sim.robot_model.pose(sim.model, sim.data, ik.joints, width, prefix=ROBOT_PREFIX)
         mujoco.mj_forward(sim.model, sim.data)
         sim.set_visible(robot=True, hand=False)
-        yield PseudoRobotPose(T_base_tcp, opening, ik.joints, ik.position_error_m, ik.rotation_error_rad)
+        yield PseudoRobotPose(T_base_tcp, width, ik.joints, ik.position_error_m, ik.rotation_error_rad)
     finally:
         sim.set_state(saved_state)
         sim.set_embodiment(saved_embodiment)
 
 
-def roi_box(sim: TabletopSim, T_base_tcp: np.ndarray, opening: float) -> np.ndarray:
+def roi_box(sim: TabletopSim, T_base_tcp: np.ndarray, width: float) -> np.ndarray:
     """The RoInt box (:func:`lerobot_lidea.geometry.roi.roi_box`) of the gripper pads at ``T_base_tcp`` and
     the nearest interacted object within reach."""
     objects = (_body_box_corners(sim, sim.body_id(name)) for name in sim.task.interaction_bodies)
     nearest = roi.nearest_object_corners(objects, T_base_tcp[:3, 3])
-    return roi.roi_box(sim.camera, T_base_tcp, opening, nearest)
+    return roi.roi_box(sim.camera, T_base_tcp, width, nearest)
 
 
 def _body_box_corners(sim: TabletopSim, body_id: int) -> np.ndarray:
@@ -101,11 +101,11 @@ def render_stage1_pair(
     if sim.embodiment is not Embodiment.HUMAN:
         raise ValueError("stage-1 pairs are rendered from a human-embodiment scene")
     human = sim.render(depth=False, hand_mask=False)["rgb"]
-    T_base_tcp, opening = fit_gripper_to_hand(sim.hand_keypoints())
-    with pseudo_robot(sim, T_base_tcp, opening, q_start) as posed:
+    T_base_tcp, width = fit_gripper_to_hand(sim.hand_keypoints())
+    with pseudo_robot(sim, T_base_tcp, width, q_start) as posed:
         robot = sim.render(depth=False, hand_mask=False)["rgb"]
         real_like = render_real_like(sim, real_like_rng) if real_like_rng is not None else None
-    return PairFrame(human, robot, roi_box(sim, T_base_tcp, opening), posed, real_like)
+    return PairFrame(human, robot, roi_box(sim, T_base_tcp, width), posed, real_like)
 
 
 def render_stage2_pair(sim: TabletopSim, rng: np.random.Generator) -> PairFrame:

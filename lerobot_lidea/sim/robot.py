@@ -7,7 +7,7 @@ limit and the 2F-85's finger speed, high-friction pads, a ``tcp`` site, and coll
 objects and the table, never itself).
 
 Control: :class:`TcpController` (a ``geometry.robot_model.TcpIK``) turns an absolute TCP target (pose in the
-base frame + opening width) into joint targets by damped-least-squares IK on MuJoCo's own Jacobian (with a
+base frame + gripper width) into joint targets by damped-least-squares IK on MuJoCo's own Jacobian (with a
 null-space pull towards the home posture), and interpolates the servo set-points over the physics substeps of
 one control period.
 """
@@ -26,7 +26,7 @@ PAD_FRICTION = (1.5, 0.02, 0.002)
 JOINT_KP = (4000.0, 4000.0, 2500.0, 2500.0, 1200.0, 1200.0, 800.0)
 GRIPPER_KP = 1500.0
 GRIPPER_FORCE_N = 60.0
-GRIPPER_FINGER_SPEED_MPS = 0.075  # each finger: 150 mm/s opening speed
+GRIPPER_FINGER_SPEED_MPS = 0.075  # each finger; the width changes at 150 mm/s
 
 
 def robot_spec(robot: RobotModel, group: int, contype: int) -> mujoco.MjSpec:

@@ -184,12 +184,12 @@ class TabletopSim:
         self._scene_option = mujoco.MjvOption()
         # Human-embodiment state: commanded virtual gripper and the grasp-assist state.
         self.hand_pose = np.eye(4)
-        self.hand_opening = 0.0
+        self.hand_width = 0.0
         self.grasped_body: str | None = None
-        self._grasp_opening = 0.0
-        self._last_commanded_opening = 0.0
+        self._grasp_width = 0.0
+        self._last_commanded_width = 0.0
         self._hand_keypoints = np.zeros((21, 3))
-        self._placed_opening = 0.0
+        self._placed_width = 0.0
         task.bind(self.model)
 
     # ------------------------------------------------------------------ state
@@ -210,9 +210,9 @@ class TabletopSim:
         if self.embodiment is Embodiment.HUMAN:
             T_home = self.tcp_pose()
             T_home[:3, 3] += rng.uniform([-0.03, 0.05, 0.02], [0.03, 0.12, 0.08])  # hand enters from its side
-            self.hand_pose, self.hand_opening = T_home, open_width
-            self._last_commanded_opening = open_width
-            self._place_hand(self.hand_pose, self.hand_opening)
+            self.hand_pose, self.hand_width = T_home, open_width
+            self._last_commanded_width = open_width
+            self._place_hand(self.hand_pose, self.hand_width)
         else:
             self.hand.park(self.data)
         mujoco.mj_forward(self.model, self.data)
@@ -262,34 +262,34 @@ class TabletopSim:
             mujoco.mj_step(self.model, self.data)
         return solution
 
-    def step_hand(self, T_base_tcp: np.ndarray, opening: float) -> None:
+    def step_hand(self, T_base_tcp: np.ndarray, width: float) -> None:
         """One control period moving the kinematic hand to a virtual-gripper target (with grasp assist)."""
-        T_start, opening_start = self.hand_pose, self.hand_opening
+        T_start, width_start = self.hand_pose, self.hand_width
         slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_start[:3, :3], T_base_tcp[:3, :3]])))
         for i in range(1, self.n_substeps + 1):
             s = i / self.n_substeps
             T = np.eye(4)
             T[:3, 3] = (1 - s) * T_start[:3, 3] + s * T_base_tcp[:3, 3]
             T[:3, :3] = slerp(s).as_matrix()
-            commanded = (1 - s) * opening_start + s * opening
+            commanded = (1 - s) * width_start + s * width
             self._update_grasp_assist(commanded)
-            actual = max(commanded, self._grasp_opening) if self.grasped_body else commanded
+            actual = max(commanded, self._grasp_width) if self.grasped_body else commanded
             self._place_hand(T, actual)
             mujoco.mj_step(self.model, self.data)
         self.hand_pose = T_base_tcp.copy()
-        self.hand_opening = float(max(opening, self._grasp_opening) if self.grasped_body else opening)
+        self.hand_width = float(max(width, self._grasp_width) if self.grasped_body else width)
 
-    def _place_hand(self, T_base_tcp: np.ndarray, opening: float) -> None:
-        keypoints, T_base_H = self.skeleton.keypoints_for_gripper(T_base_tcp, opening)
+    def _place_hand(self, T_base_tcp: np.ndarray, width: float) -> None:
+        keypoints, T_base_H = self.skeleton.keypoints_for_gripper(T_base_tcp, width)
         self.hand.place(self.data, keypoints, T_base_H)
         self._hand_keypoints = keypoints
-        self._placed_opening = opening
+        self._placed_width = width
 
-    def _update_grasp_assist(self, commanded_opening: float) -> None:
-        closing = commanded_opening < self._last_commanded_opening
-        self._last_commanded_opening = commanded_opening
+    def _update_grasp_assist(self, commanded_width: float) -> None:
+        closing = commanded_width < self._last_commanded_width
+        self._last_commanded_width = commanded_width
         if self.grasped_body is not None:
-            if commanded_opening > self._grasp_opening + 0.006:
+            if commanded_width > self._grasp_width + 0.006:
                 self.release_grasp()
             return
         if not closing:  # only a closing hand grasps (an opening one lets go, even if a tip still touches)
@@ -300,7 +300,7 @@ class TabletopSim:
             if all(self._fingertip_gap(tip, body_id) < GRASP_ASSIST_DISTANCE_M for tip in tips):
                 self._activate_weld(weld_id, body_id)
                 self.grasped_body = body_name
-                self._grasp_opening = self._placed_opening
+                self._grasp_width = self._placed_width
                 return
 
     def _activate_weld(self, weld_id: int, body_id: int) -> None:
@@ -335,7 +335,7 @@ class TabletopSim:
         for weld_id in self.grasp_welds.values():
             self.data.eq_active[weld_id] = 0
         self.grasped_body = None
-        self._grasp_opening = 0.0
+        self._grasp_width = 0.0
 
     # ------------------------------------------------------------------ queries
 
@@ -344,7 +344,7 @@ class TabletopSim:
         return self.controller.tcp_pose(self.data)
 
     def gripper_width(self) -> float:
-        """Measured opening (m), within the stroke like a real gripper's reading (joint limits are soft)."""
+        """Measured width (m), within the stroke like a real gripper's reading (joint limits are soft)."""
         return float(np.clip(2 * self.data.qpos[self.robot.finger_qpos[0]], 0.0, GRIPPER_STROKE_M))
 
     def joint_positions(self) -> np.ndarray:
@@ -358,8 +358,8 @@ class TabletopSim:
         """The active embodiment's TCP: measured robot TCP, or the hand's current virtual gripper pose."""
         return self.tcp_pose() if self.embodiment is Embodiment.ROBOT else self.hand_pose.copy()
 
-    def agent_opening(self) -> float:
-        return self.gripper_width() if self.embodiment is Embodiment.ROBOT else float(self.hand_opening)
+    def agent_width(self) -> float:
+        return self.gripper_width() if self.embodiment is Embodiment.ROBOT else float(self.hand_width)
 
     def apply_action(self, tcp_vector: np.ndarray) -> None:
         """One control period towards an absolute TCP target ``[x, y, z, r6, width]`` (base frame)."""
@@ -373,8 +373,8 @@ class TabletopSim:
         """The (10,) TCP state: measured robot TCP, or the virtual gripper fitted to the hand keypoints."""
         if self.embodiment is Embodiment.ROBOT:
             return pose_to_tcp_vector(self.tcp_pose(), self.gripper_width()).astype(np.float32)
-        T, opening = fit_gripper_to_hand(self._hand_keypoints)
-        return pose_to_tcp_vector(T, opening).astype(np.float32)
+        T, width = fit_gripper_to_hand(self._hand_keypoints)
+        return pose_to_tcp_vector(T, width).astype(np.float32)
 
     def agent_geom_ids(self) -> np.ndarray:
         return self.robot.geom_ids if self.embodiment is Embodiment.ROBOT else self.hand.geom_ids

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from lerobot_lidea.convert.errors import BadInputError
 from lerobot_lidea.convert.record import FrameRecord, PairRecord
+from lerobot_lidea.dataset import contract
 
 if TYPE_CHECKING:
     from lerobot_lidea.convert.config import ConvertConfig
@@ -58,6 +59,17 @@ class Source(abc.ABC):
     @abc.abstractmethod
     def native_fps(self) -> float:
         """Frame rate of the recordings; frames are subsampled by ``native_fps / config.fps``."""
+
+    @property
+    def joint_names(self) -> list[str]:
+        """The arm joints naming the demos' ``observation.joints``, in order: those of the config's ``--urdf``
+        (the recorded arm, or the arm human demos are for), else the Rizon 4's."""
+        urdf = getattr(self.config, "urdf", None)  # demo converters have one, pair converters do not
+        if urdf is None:
+            return contract.JOINT_NAMES
+        from lerobot_lidea.geometry.robot_model import robot_model  # pytorch-kinematics, only when asked
+
+        return robot_model(urdf).joint_names
 
     @property
     def frame_stride(self) -> int:

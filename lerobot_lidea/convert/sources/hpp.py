@@ -59,7 +59,7 @@ class HppSource(Source):
         num_frames = int(require_key(meta, "num_frames", meta_path))
         for key, shape in hpp_layout.ANNOTATION_SHAPES.items():
             value = require_key(annotations, key, annotations_path)
-            if value.shape != (num_frames, *shape):
+            if not hpp_layout.shape_matches(value.shape, (num_frames, *shape)):
                 raise BadInputError(
                     annotations_path,
                     key,

@@ -1,10 +1,12 @@
-"""Robot recordings made with ``lerobot-record`` on the Flexiv Rizon 4 -> robot demos of the data contract.
+"""Robot recordings made with ``lerobot-record`` on an arm (default: the Flexiv Rizon 4) -> robot demos of the
+data contract.
 
 ``lerobot-record`` stores the robot's raw scalar features (the arm layout of
-:mod:`lerobot_lidea.dataset.raw_arm_layout` with the contract's joints ``joint1`` … ``joint7``): a 42-D
-``observation.state`` (TCP vector, joints, per-camera K and T_base_cam) and a 10-D TCP action, or an 8-D
-joint action (joints + gripper width) in joint mode. This post-processing splits the raw state into the
-contract keys, attaches (or replaces) the camera calibration from ``--calibration`` (the file of
+:mod:`lerobot_lidea.dataset.raw_arm_layout` with the joint names of the arm's ``--urdf``, the Rizon 4's
+``joint1`` … ``joint7`` by default): an ``observation.state`` (TCP vector, joints, per-camera K and
+T_base_cam, 42-D on the Rizon 4) and a 10-D TCP action, or a joint action (joints + gripper width) in joint
+mode. This post-processing splits the raw state into the contract keys (``observation.joints`` named as the
+URDF's joints), attaches (or replaces) the camera calibration from ``--calibration`` (the file of
 ``lidea-calibrate-camera``), turns joint actions into TCP actions with the URDF's forward kinematics, and adds
 the robot constants (zero hand keypoints and mask, embodiment 0). Recordings already in contract form pass
 through with only the calibration applied.
@@ -27,10 +29,8 @@ from lerobot_lidea.convert.sources.base import EpisodeSpec, OpenEpisode, OutputK
 from lerobot_lidea.convert.sources.common import require_key
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.raw_arm_layout import joint_action_names, split_raw_state
-from lerobot_lidea.geometry.robot_model import robot_model
+from lerobot_lidea.geometry.robot_model import RobotModel, robot_model
 from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
-
-JOINT_ACTION_NAMES = joint_action_names(contract.JOINT_NAMES)
 
 
 @ConvertConfig.register_subclass("robot")
@@ -42,7 +42,8 @@ class RobotRecordingConfig(ConvertConfig):
     camera: str = contract.DEFAULT_CAMERA
     # Robot calibration file (lidea-calibrate-camera): replaces the recorded T_base_cam (and K if it has one).
     calibration: Path | None = None
-    # URDF for the forward kinematics of joint-mode actions (default: the repo's Rizon 4 + 2F-85).
+    # URDF of the recorded arm (default: the repo's Rizon 4 + 2F-85): its joint names (the raw `<joint>.pos`
+    # features, the output's observation.joints) and the forward kinematics of joint-mode actions.
     urdf: Path | None = None
 
     def make_source(self) -> RobotRecordingSource:
@@ -56,6 +57,10 @@ class RobotRecordingSource(Source):
     def __init__(self, config: RobotRecordingConfig):
         super().__init__(config)
         self.dataset = SourceDataset(config.src_repo_id, Path(config.src))
+
+    @property
+    def robot(self) -> RobotModel:
+        return robot_model(self.config.urdf)
 
     @property
     def native_fps(self) -> float:
@@ -83,6 +88,15 @@ class RobotRecordingSource(Source):
         for key in (rgb_key, contract.STATE_KEY, contract.ACTION_KEY):
             if key not in features:
                 raise BadInputError(Path(spec.path) / "meta/info.json", key, "missing feature", Scope.EPISODE)
+        if contract.JOINTS_KEY in features:  # a recording already in contract form
+            names = features[contract.JOINTS_KEY].get("names")
+            if names != self.joint_names:
+                raise BadInputError(
+                    Path(spec.path) / "meta/info.json",
+                    contract.JOINTS_KEY,
+                    f"names the joints {names}, the URDF {self.robot.urdf_path} has {self.joint_names}",
+                    Scope.EPISODE,
+                )
         episode_index = int(spec.paths["episode_index"])
         task = (
             str(self.dataset.meta.episodes[episode_index]["tasks"][0])
@@ -94,9 +108,9 @@ class RobotRecordingSource(Source):
     def _tcp_action(self, action: np.ndarray, names: list[str]) -> np.ndarray:
         if action.shape == (contract.STATE_DIM,):
             return action
-        if names == JOINT_ACTION_NAMES:
-            T_base_tcp = robot_model(self.config.urdf).tcp_pose(action[: contract.NUM_JOINTS])
-            return pose_to_tcp_vector(T_base_tcp, action[contract.NUM_JOINTS])
+        if names == joint_action_names(self.joint_names):
+            num_joints = self.robot.num_joints
+            return pose_to_tcp_vector(self.robot.tcp_pose(action[:num_joints]), action[num_joints])
         raise BadInputError(self.config.src, "action", f"unknown action layout {names}", Scope.EPISODE)
 
     def _frames(self, spec: EpisodeSpec, episode_index: int) -> Iterator[FrameRecord | BadInputError]:
@@ -125,7 +139,7 @@ class RobotRecordingSource(Source):
                     }
                     parts[contract.STATE_KEY] = state
                 else:
-                    parts = split_raw_state(state, state_names, contract.JOINT_NAMES, camera)
+                    parts = split_raw_state(state, state_names, self.joint_names, camera)
                 T_base_cam = (
                     T_calibrated if T_calibrated is not None else parts.get(contract.extrinsics_key(camera))
                 )

@@ -76,7 +76,7 @@ class ArmBackend(Protocol):
 
 @runtime_checkable
 class GripperBackend(Protocol):
-    """A parallel gripper commanded by opening width in ``[0, stroke]`` metres."""
+    """A parallel gripper commanded by its width in ``[0, stroke]`` metres."""
 
     @property
     def is_connected(self) -> bool: ...
@@ -84,7 +84,7 @@ class GripperBackend(Protocol):
     def connect(self) -> None: ...
 
     def width(self) -> float:
-        """Current opening (metres)."""
+        """Current width (metres)."""
 
     def move(self, width_m: float) -> None:
         """Non-blocking move to ``width_m`` (the speed and force limits come from the gripper's

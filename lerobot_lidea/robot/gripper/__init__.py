@@ -1,1 +1,1 @@
-"""Robotiq 2F-85 drivers behind one ``[0, 0.085] m`` opening-width interface (``GripperBackend``)."""
+"""Robotiq 2F-85 drivers behind one ``[0, 0.085] m`` gripper-width interface (``GripperBackend``)."""

@@ -47,7 +47,7 @@ class RdkGripper:
         self.force_n = float(np.clip(self.force_n, params.min_force, params.max_force))
         if abs(self._max_width - GRIPPER_STROKE_M) > 0.005:
             logger.warning(
-                "RDK gripper %r opens to %.3f m, not the 2F-85's %.3f m: openings are clipped to its range",
+                "RDK gripper %r opens to %.3f m, not the 2F-85's %.3f m: widths are clipped to its range",
                 params.name,
                 self._max_width,
                 GRIPPER_STROKE_M,

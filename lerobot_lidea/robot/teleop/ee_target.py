@@ -28,9 +28,9 @@ class EndEffectorTeleopConfig(TeleoperatorConfig):
 
     linear_speed_mps: float = 0.10
     angular_speed_radps: float = 0.6
-    opening_speed_mps: float = 0.08
+    width_speed_mps: float = 0.08
     home_joints_deg: tuple[float, float, float, float, float, float, float] = HOME_JOINTS_DEG
-    home_opening_m: float = GRIPPER_STROKE_M
+    home_width_m: float = GRIPPER_STROKE_M
     workspace_min_xyz: tuple[float, float, float] = WorkspaceConfig.min_xyz
     workspace_max_xyz: tuple[float, float, float] = WorkspaceConfig.max_xyz
 
@@ -42,7 +42,7 @@ def home_tcp_pose(home_joints_deg: tuple[float, ...]) -> np.ndarray:
 
 
 class EndEffectorTarget:
-    """An absolute TCP pose + opening moved by velocity commands and clamped to a workspace box."""
+    """An absolute TCP pose + gripper width moved by velocity commands and clamped to a workspace box."""
 
     def __init__(self, T_base_tcp: np.ndarray, width: float, workspace: WorkspaceBox) -> None:
         self.workspace = workspace
@@ -53,13 +53,13 @@ class EndEffectorTarget:
     @classmethod
     def from_config(cls, config: EndEffectorTeleopConfig) -> EndEffectorTarget:
         workspace = WorkspaceBox(tuple(config.workspace_min_xyz), tuple(config.workspace_max_xyz))
-        return cls(home_tcp_pose(config.home_joints_deg), config.home_opening_m, workspace)
+        return cls(home_tcp_pose(config.home_joints_deg), config.home_width_m, workspace)
 
     def step(
         self,
         linear_velocity_base: np.ndarray,
         angular_velocity_tcp: np.ndarray,
-        opening_velocity: float,
+        width_velocity: float,
         dt: float,
     ) -> None:
         """Translate in the base frame, rotate about the TCP's own axes, open/close; then clamp."""
@@ -68,10 +68,10 @@ class EndEffectorTarget:
         )
         rotation = Rotation.from_rotvec(np.asarray(angular_velocity_tcp, dtype=float) * dt).as_matrix()
         self.T_base_tcp[:3, :3] = Rotation.from_matrix(self.T_base_tcp[:3, :3] @ rotation).as_matrix()
-        self.width = float(np.clip(self.width + opening_velocity * dt, 0.0, GRIPPER_STROKE_M))
+        self.width = float(np.clip(self.width + width_velocity * dt, 0.0, GRIPPER_STROKE_M))
 
     def action(self) -> dict[str, float]:
-        """The robot action (absolute TCP target + opening) under the robot's action names."""
+        """The robot action (absolute TCP target + gripper width) under the robot's action names."""
         return dict(
             zip(TCP_ACTION_NAMES, map(float, pose_to_tcp_vector(self.T_base_tcp, self.width)), strict=True)
         )

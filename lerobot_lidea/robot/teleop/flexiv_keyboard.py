@@ -13,7 +13,7 @@ from lerobot_lidea.robot.features import TCP_ACTION_NAMES
 from lerobot_lidea.robot.teleop.config_flexiv_keyboard import FlexivKeyboardConfig
 from lerobot_lidea.robot.teleop.ee_target import EndEffectorTarget
 
-# key -> (index into [vx, vy, vz, wx, wy, wz, opening], sign)
+# key -> (index into [vx, vy, vz, wx, wy, wz, width], sign)
 KEY_BINDINGS: dict[str, tuple[int, float]] = {
     "w": (0, 1.0), "s": (0, -1.0), "a": (1, 1.0), "d": (1, -1.0), "r": (2, 1.0), "f": (2, -1.0),
     "j": (3, 1.0), "l": (3, -1.0), "i": (4, 1.0), "k": (4, -1.0), "u": (5, 1.0), "o": (5, -1.0),
@@ -22,16 +22,16 @@ KEY_BINDINGS: dict[str, tuple[int, float]] = {
 
 
 def keys_to_velocities(
-    pressed: Iterable[str], linear: float, angular: float, opening: float
+    pressed: Iterable[str], linear: float, angular: float, width: float
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    """Held keys → (linear velocity in the base frame, angular velocity about TCP axes, opening velocity)."""
+    """Held keys → (linear velocity in the base frame, angular velocity about TCP axes, width velocity)."""
     command = np.zeros(7)
     for key in pressed:
         if key in KEY_BINDINGS:
             index, sign = KEY_BINDINGS[key]
             command[index] += sign
     command = np.clip(command, -1.0, 1.0)
-    return command[:3] * linear, command[3:6] * angular, float(command[6] * opening)
+    return command[:3] * linear, command[3:6] * angular, float(command[6] * width)
 
 
 class FlexivKeyboard(KeyboardTeleop):
@@ -63,6 +63,6 @@ class FlexivKeyboard(KeyboardTeleop):
         pressed = [key for key, down in self.current_pressed.items() if down and isinstance(key, str)]
         c = self.config
         self.target.step(
-            *keys_to_velocities(pressed, c.linear_speed_mps, c.angular_speed_radps, c.opening_speed_mps), dt
+            *keys_to_velocities(pressed, c.linear_speed_mps, c.angular_speed_radps, c.width_speed_mps), dt
         )
         return self.target.action()

@@ -34,8 +34,8 @@ def state_to_velocities(
         config.axis_signs
     )
     buttons = list(state.buttons) + [0, 0]
-    opening = (float(bool(buttons[1])) - float(bool(buttons[0]))) * config.opening_speed_mps
-    return axes[:3] * config.linear_speed_mps, axes[3:] * config.angular_speed_radps, opening
+    width_velocity = (float(bool(buttons[1])) - float(bool(buttons[0]))) * config.width_speed_mps
+    return axes[:3] * config.linear_speed_mps, axes[3:] * config.angular_speed_radps, width_velocity
 
 
 class FlexivSpaceMouse(Teleoperator):

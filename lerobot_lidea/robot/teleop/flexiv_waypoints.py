@@ -23,9 +23,7 @@ class FlexivWaypoints(Teleoperator):
         super().__init__(config)
         waypoints = np.asarray(config.waypoints, dtype=float)
         if waypoints.ndim != 2 or waypoints.shape[1] != 4 or len(waypoints) < 1:
-            raise ValueError(
-                f"--teleop.waypoints must be a list of [x, y, z, opening], got {config.waypoints}"
-            )
+            raise ValueError(f"--teleop.waypoints must be a list of [x, y, z, width], got {config.waypoints}")
         if config.fps <= 0:
             raise ValueError(f"--teleop.fps must be positive, got {config.fps}")
         self.config = config
@@ -68,11 +66,11 @@ class FlexivWaypoints(Teleoperator):
         distance = float(np.linalg.norm(offset))
         speed = self.config.linear_speed_mps
         velocity = offset / dt if distance <= speed * dt else offset / distance * speed
-        opening_gap = goal[3] - self.target.width
-        opening_speed = float(
-            np.clip(opening_gap / dt, -self.config.opening_speed_mps, self.config.opening_speed_mps)
+        width_gap = goal[3] - self.target.width
+        width_speed = float(
+            np.clip(width_gap / dt, -self.config.width_speed_mps, self.config.width_speed_mps)
         )
-        self.target.step(velocity, np.zeros(3), opening_speed, dt)
+        self.target.step(velocity, np.zeros(3), width_speed, dt)
         reached = np.linalg.norm(goal[:3] - self.target.T_base_tcp[:3, 3]) < 1e-6
         if reached and abs(goal[3] - self.target.width) < 1e-6:
             self._next = (self._next + 1) % len(self.waypoints)
