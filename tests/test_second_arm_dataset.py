@@ -155,3 +155,18 @@ def test_robot_filter_maps_the_width_with_the_robot_model(tmp_path):
     knuckle = RobotFilter.from_urdf(revolute)
     vector = robot_joint_vector(knuckle, q, 0.05)
     assert vector[knuckle.joint_names.index(FINGER_JOINT)] == robotiq_knuckle_angle(0.05)
+
+
+def test_a_contract_recording_of_another_arm_needs_its_urdf(tmp_path, capsys):
+    """Passing a converted 6-DoF dataset through the Rizon 4's converter names the mismatch."""
+    write_generic6_recording(tmp_path / "recording")
+    size = [f"--image_height={HEIGHT}", f"--image_width={WIDTH}"]
+    src = [f"--src={tmp_path / 'recording'}", f"--src_repo_id={RECORDING_REPO}"]
+    main(["robot", *src, f"--urdf={ARM_URDF}", f"--root={tmp_path / 'out'}", f"--repo_id={REPO}", *size])
+    with pytest.raises(SystemExit):
+        main(
+            ["robot", f"--src={tmp_path / 'out'}", f"--src_repo_id={REPO}", f"--root={tmp_path / 'again'}"]
+            + ["--repo_id=local/again", "--strict=true", *size]
+        )
+    assert f"names the joints {ARM_JOINTS}" in capsys.readouterr().err
+    assert not (tmp_path / "again" / "meta" / "info.json").exists()

@@ -17,6 +17,7 @@ from lerobot_lidea.convert.lerobot_reader import SourceDataset
 from lerobot_lidea.convert.record import PairRecord
 from lerobot_lidea.convert.render_robot import RobotRenderer, composite
 from lerobot_lidea.convert.sources.base import EpisodeSpec, OpenEpisode, OutputKind, Source
+from lerobot_lidea.convert.sources.common import check_joint_names
 from lerobot_lidea.convert.synthesis_config import SynthesizeConfig
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.geometry.camera import PinholeCamera
@@ -59,15 +60,8 @@ class RenderedRobotPairSource(Source):
         for key in (contract.rgb_key(), contract.JOINTS_KEY, contract.STATE_KEY, contract.intrinsics_key()):
             if key not in self.dataset.meta.features:
                 raise BadInputError(Path(spec.path) / "meta/info.json", key, "missing feature", Scope.EPISODE)
-        names = self.dataset.meta.features[contract.JOINTS_KEY].get("names")
         robot = robot_model(self.config.robot.urdf)
-        if names != robot.joint_names:
-            raise BadInputError(
-                Path(spec.path) / "meta/info.json",
-                contract.JOINTS_KEY,
-                f"names the joints {names}, the rendered robot {robot.urdf_path} has {robot.joint_names}",
-                Scope.EPISODE,
-            )
+        check_joint_names(self.dataset.meta.features, spec.path, robot.joint_names, robot.urdf_path)
         return OpenEpisode("", self._frames(spec))
 
     def _frames(self, spec: EpisodeSpec) -> Iterator[PairRecord | BadInputError]:

@@ -1,14 +1,17 @@
-"""Helpers shared by the human-dataset readers: frame conventions, unit tables and camera selection."""
+"""Helpers shared by the dataset readers: frame conventions, unit tables, camera selection and the joint
+names of a LeRobot dataset's arm."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from lerobot_lidea.convert.config import BaseFrame
 from lerobot_lidea.convert.errors import BadInputError, Scope
+from lerobot_lidea.dataset import contract
 
 # Depth units of the datasets' raw files (documented in docs/converters.md).
 DEXYCB_DEPTH_UNITS_PER_METRE = 1000.0  # aligned_depth_to_color_*.png: uint16 millimetres
@@ -22,6 +25,19 @@ def require_key(
     if not isinstance(mapping, dict) or key not in mapping:
         raise BadInputError(path, field or key, "missing", scope)
     return mapping[key]
+
+
+def check_joint_names(features: dict, dataset_root: object, joint_names: list[str], urdf_path: Path) -> None:
+    """A BadInputError naming ``meta/info.json`` when the dataset's ``observation.joints`` does not name the
+    joints of the robot at ``urdf_path``."""
+    names = features[contract.JOINTS_KEY].get("names")
+    if names != joint_names:
+        raise BadInputError(
+            Path(str(dataset_root)) / "meta/info.json",
+            contract.JOINTS_KEY,
+            f"names the joints {names}, the URDF {urdf_path} has {joint_names}",
+            Scope.EPISODE,
+        )
 
 
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ from lerobot_lidea.convert.lerobot_reader import SourceDataset
 from lerobot_lidea.convert.readers import load_json, to_numpy
 from lerobot_lidea.convert.record import FrameRecord
 from lerobot_lidea.convert.sources.base import EpisodeSpec, OpenEpisode, OutputKind, Source
-from lerobot_lidea.convert.sources.common import require_key
+from lerobot_lidea.convert.sources.common import check_joint_names, require_key
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.raw_arm_layout import joint_action_names, split_raw_state
 from lerobot_lidea.geometry.robot_model import RobotModel, robot_model
@@ -89,14 +89,7 @@ class RobotRecordingSource(Source):
             if key not in features:
                 raise BadInputError(Path(spec.path) / "meta/info.json", key, "missing feature", Scope.EPISODE)
         if contract.JOINTS_KEY in features:  # a recording already in contract form
-            names = features[contract.JOINTS_KEY].get("names")
-            if names != self.joint_names:
-                raise BadInputError(
-                    Path(spec.path) / "meta/info.json",
-                    contract.JOINTS_KEY,
-                    f"names the joints {names}, the URDF {self.robot.urdf_path} has {self.joint_names}",
-                    Scope.EPISODE,
-                )
+            check_joint_names(features, spec.path, self.joint_names, self.robot.urdf_path)
         episode_index = int(spec.paths["episode_index"])
         task = (
             str(self.dataset.meta.episodes[episode_index]["tasks"][0])
