@@ -553,14 +553,27 @@ def assert_contract_valid(root: Path, repo_id: str = "local/test") -> None:
 RECORDING_REPO = "local/flexiv_recording"
 
 
-def write_flexiv_recording(root: Path, num_frames: int = 4, width: int = 64, height: int = 48) -> dict:
-    """One episode with the Flexiv robot's raw features: 42-D state, joint-mode action (joints + width)."""
+def write_arm_recording(
+    root: Path,
+    num_frames: int = 4,
+    width: int = 64,
+    height: int = 48,
+    urdf: Path | None = None,
+    start_joints: np.ndarray | None = None,
+    robot_type: str = "flexiv_rizon4",
+) -> dict:
+    """One episode of an arm's raw ``lerobot-record`` features (default the Flexiv Rizon 4 of ``urdf=None``):
+    the raw state (TCP, the URDF's joints, K, T_base_cam), depth, and joint-mode actions (joints + width)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from lerobot_lidea.dataset.contract import DEFAULT_CAMERA, HOME_JOINTS_RAD
+    from lerobot_lidea.dataset.raw_arm_layout import joint_action_names, raw_state_names
     from lerobot_lidea.geometry.robot_model import robot_model
     from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
-    from lerobot_lidea.robot.features import JOINT_ACTION_NAMES, RAW_STATE_NAMES
 
+    kinematics = robot_model(urdf)
+    state_names = raw_state_names(kinematics.joint_names, [DEFAULT_CAMERA])
+    action_names = joint_action_names(kinematics.joint_names)
     hwc = ["height", "width", "channels"]
     features = {
         "observation.images.front": {"dtype": "image", "shape": (height, width, 3), "names": hwc},
@@ -570,15 +583,14 @@ def write_flexiv_recording(root: Path, num_frames: int = 4, width: int = 64, hei
             "names": hwc,
             "info": {"is_depth_map": True},
         },
-        "observation.state": {"dtype": "float32", "shape": (len(RAW_STATE_NAMES),), "names": RAW_STATE_NAMES},
-        "action": {"dtype": "float32", "shape": (len(JOINT_ACTION_NAMES),), "names": JOINT_ACTION_NAMES},
+        "observation.state": {"dtype": "float32", "shape": (len(state_names),), "names": state_names},
+        "action": {"dtype": "float32", "shape": (len(action_names),), "names": action_names},
     }
     dataset = LeRobotDataset.create(
-        RECORDING_REPO, 10, features, root=root, robot_type="flexiv_rizon4", use_videos=False
+        RECORDING_REPO, 10, features, root=root, robot_type=robot_type, use_videos=False
     )
-    kinematics = robot_model()
-    home = np.deg2rad([0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0])
-    joints = [home + 0.03 * t for t in range(num_frames + 1)]
+    start = HOME_JOINTS_RAD if start_joints is None else np.asarray(start_joints, dtype=float)
+    joints = [start + 0.03 * t for t in range(num_frames + 1)]
     widths = np.linspace(0.08, 0.02, num_frames + 1)
     K, T_base_cam = camera_intrinsics(width, height), camera_pose_in_world(1)
     for t in range(num_frames):

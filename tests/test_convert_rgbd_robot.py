@@ -9,7 +9,7 @@ from fixtures_datasets import (
     camera_pose_in_world,
     hand_box_mask,
     read_episodes,
-    write_flexiv_recording,
+    write_arm_recording,
     write_human_rgbd,
 )
 
@@ -49,7 +49,7 @@ def test_human_rgbd(tmp_path):
 
 
 def test_flexiv_recording_post_processing(tmp_path):
-    recording = write_flexiv_recording(tmp_path / "recording")
+    recording = write_arm_recording(tmp_path / "recording")
     calibration = tmp_path / "rizon4.json"
     T_calibrated = camera_pose_in_world(2)
     calibration.write_text(

@@ -11,20 +11,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fixtures_datasets import (
+    RECORDING_REPO,
     assert_contract_valid,
-    camera_intrinsics,
-    camera_pose_in_world,
     read_episodes,
+    write_arm_recording,
     write_human_rgbd,
 )
 from lerobot.datasets.aggregate import aggregate_datasets
-from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_lidea.convert.cli import main
 from lerobot_lidea.convert.dataset_job import output_features
 from lerobot_lidea.convert.sources.base import OutputKind
 from lerobot_lidea.dataset import contract
-from lerobot_lidea.dataset.raw_arm_layout import joint_action_names, raw_state_names
 from lerobot_lidea.dataset.validate import _expected_features, check_features
 from lerobot_lidea.geometry.fill import robot_joint_vector
 from lerobot_lidea.geometry.robot_filter import RobotFilter
@@ -38,41 +36,14 @@ from lerobot_lidea.geometry.rotations import pose_to_tcp_vector
 
 ARM_URDF = Path(__file__).resolve().parents[1] / "lerobot_lidea" / "assets" / "generic6_parallel_gripper.urdf"
 ARM_JOINTS = ["shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3"]
-RECORDING_REPO, REPO = "local/generic6_recording", "local/generic6"
+REPO = "local/generic6"
 HEIGHT, WIDTH = 48, 64
 
 
-def write_generic6_recording(root: Path, num_frames: int = 3) -> dict:
-    """One episode in the generic arm's raw layout: TCP, its 6 joints, K, T_base_cam; joint actions."""
-    state_names = raw_state_names(ARM_JOINTS, [contract.DEFAULT_CAMERA])
-    action_names = joint_action_names(ARM_JOINTS)
-    hwc = ["height", "width", "channels"]
-    features = {
-        contract.rgb_key(): {"dtype": "image", "shape": (HEIGHT, WIDTH, 3), "names": hwc},
-        contract.STATE_KEY: {"dtype": "float32", "shape": (len(state_names),), "names": state_names},
-        contract.ACTION_KEY: {"dtype": "float32", "shape": (len(action_names),), "names": action_names},
-    }
-    dataset = LeRobotDataset.create(
-        RECORDING_REPO, 10, features, root=root, robot_type="generic6", use_videos=False
-    )
-    arm = robot_model(ARM_URDF)
-    joints = [np.array([0.3, 0.6, 1.2, 0.9, 0.4, -0.5]) + 0.05 * t for t in range(num_frames + 1)]
-    widths = np.linspace(0.06, 0.02, num_frames + 1)
-    K, T_base_cam = camera_intrinsics(WIDTH, HEIGHT), camera_pose_in_world(1)
-    for t in range(num_frames):
-        tcp = pose_to_tcp_vector(arm.tcp_pose(joints[t]), widths[t])
-        state = np.concatenate([tcp, joints[t], K.reshape(-1), T_base_cam.reshape(-1)])
-        dataset.add_frame(
-            {
-                contract.rgb_key(): np.full((HEIGHT, WIDTH, 3), 40 * t, np.uint8),
-                contract.STATE_KEY: state.astype(np.float32),
-                contract.ACTION_KEY: np.r_[joints[t + 1], widths[t + 1]].astype(np.float32),
-                "task": "pick the cube",
-            }
-        )
-    dataset.save_episode()
-    dataset.finalize()
-    return {"joints": joints, "widths": widths}
+def write_generic6_recording(root: Path) -> dict:
+    """One 3-frame episode in the generic arm's raw layout (its 6 joints; joint-mode actions)."""
+    start = [0.3, 0.6, 1.2, 0.9, 0.4, -0.5]
+    return write_arm_recording(root, 3, WIDTH, HEIGHT, ARM_URDF, start, robot_type="generic6")
 
 
 def test_converted_dataset_names_the_arms_joints_and_validates(tmp_path):
