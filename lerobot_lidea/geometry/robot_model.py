@@ -136,9 +136,10 @@ class RobotModel:
         """{joint name: position} of the whole robot: the arm at ``joints`` (num_joints,) rad, the gripper
         (with its mimic joints) open to ``width_m``."""
         values = dict(zip(self.joint_names, self.check_joints(joints), strict=True))
-        values[FINGER_JOINT] = self.finger_target(width_m)
+        values.update(self.gripper_configuration(width_m))
         for name, (source, multiplier, offset) in self.mimic.items():
-            values[name] = multiplier * values.get(source, 0.0) + offset
+            if source != FINGER_JOINT:  # the gripper's followers are set above
+                values[name] = multiplier * values.get(source, 0.0) + offset
         return values
 
     def pose(
