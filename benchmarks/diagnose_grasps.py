@@ -145,8 +145,8 @@ def main() -> None:
     )
     env_preprocessor, env_postprocessor = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=policy_cfg)
     tabletop = env.envs[0].unwrapped
-    target = tabletop._task.graspable_bodies[0]
-    others = [name for name in tabletop._task.interaction_bodies if name != target]
+    target = tabletop.sim.task.graspable_bodies[0]
+    others = [name for name in tabletop.sim.task.interaction_bodies if name != target]
 
     rows = []
     for seed in range(args.seed, args.seed + args.episodes):
