@@ -31,6 +31,8 @@ from lerobot_lidea.sim.env_config import LideaTabletopEnvConfig
 from lerobot_lidea.sim.tasks.base import body_yaw
 
 OPEN_COMMAND_M, SHUT_COMMAND_M = 0.075, 0.01
+# A lift the task counts (stack: 2 cm), and a release whose body centre is this far above the other's (on it).
+LIFTED_M, ON_TOP_DZ_M = 0.02, 0.02
 
 
 def box_yaw_error(gripper_yaw: float, body_yaw_rad: float) -> float:
@@ -83,6 +85,14 @@ def grasp_row(trace: list[dict], commanded_width: np.ndarray, closing_width_m: f
         if grasped is None
         else next((i for i in range(grasped, len(trace)) if trace[i]["width"] > closing_width_m), None)
     )
+    if grasped is not None:  # the carry: how high the body was lifted, how near the other bodies it came
+        carry = trace[grasped : released if released is not None else len(trace)] or [trace[grasped]]
+        row |= {
+            "lift_m": float(max(t["body"][2] for t in carry) - trace[0]["body"][2]),  # above its start
+            "carry_closest_xy_m": min(
+                (horizontal(t["body"], p) for t in carry for p in t["others"]), default=float("nan")
+            ),
+        }
     if released is not None:  # where the gripper reopened after a pick: the body vs the nearest other body
         at = trace[released]
         nearest = min(at["others"], key=lambda p: horizontal(at["body"], p), default=None)
@@ -102,6 +112,11 @@ def describe(row: dict) -> str:
         if "step" in row
         else "never closes"
     )
+    if "lift_m" in row:
+        closed += (
+            f"; lifts it {row['lift_m'] * 100:4.1f} cm, carries it to "
+            f"{row['carry_closest_xy_m'] * 100:4.1f} cm of the other body"
+        )
     if "release_step" in row:
         closed += (
             f"; reopens at step {row['release_step']}: {row['release_xy_m'] * 100:5.1f} cm beside the other "
@@ -123,6 +138,10 @@ def main() -> None:
     parser.add_argument("--image_height", type=int, default=96)
     parser.add_argument("--closing_width_m", type=float, default=0.07)
     parser.add_argument("--n_action_steps", type=int, default=None, help="override the checkpoint's")
+    parser.add_argument("--temporal_ensemble_mode", default=None, help="override the checkpoint's")
+    parser.add_argument(
+        "--gripper_command_widths", type=float, nargs=2, default=None, help="(shut, open) m: a binary gripper"
+    )
     args = parser.parse_args()
     if not (args.policy_path / "config.json").is_file():
         parser.error(f"--policy_path: {args.policy_path} has no config.json (not a saved policy)")
@@ -132,6 +151,10 @@ def main() -> None:
     policy_cfg.device = "cpu"
     if args.n_action_steps is not None:
         policy_cfg.n_action_steps = args.n_action_steps
+    if args.temporal_ensemble_mode is not None:
+        policy_cfg.temporal_ensemble_mode = args.temporal_ensemble_mode
+    if args.gripper_command_widths is not None:
+        policy_cfg.gripper_command_widths = tuple(args.gripper_command_widths)
     env_cfg = LideaTabletopEnvConfig(
         task=args.task, observation_width=args.image_width, observation_height=args.image_height
     )
@@ -163,13 +186,20 @@ def main() -> None:
                 render_callback=lambda _env, trace=trace: trace.append(snapshot(tabletop, target, others)),
             )
         row = {"seed": seed, "success": bool(result["success"].any())}
-        row |= grasp_row(trace, result["action"][0, :, -1].numpy(), args.closing_width_m)
+        # LeRobot's vector env resets a finished episode inside its last step (AutoresetMode.SAME_STEP), so
+        # the last snapshot is the next episode's first scene: drop it.
+        row |= grasp_row(trace[:-1], result["action"][0, :, -1].numpy(), args.closing_width_m)
         rows.append(row)
         print(describe(row), flush=True)
 
     closed = [r for r in rows if "step" in r]
     picked, succeeded = sum(r["picked"] for r in rows), sum(r["success"] for r in rows)
-    print(f"\n{len(rows)} episodes: picked {picked}, success {succeeded}, closed {len(closed)}")
+    lifted = sum(r.get("lift_m", 0.0) >= LIFTED_M for r in rows)
+    on_top = sum(r.get("release_dz_m", 0.0) >= ON_TOP_DZ_M for r in rows)
+    print(
+        f"\n{len(rows)} episodes: closed {len(closed)}, picked {picked}, lifted >= {LIFTED_M * 100:.0f} cm "
+        f"{lifted}, released over the other body {on_top}, success {succeeded}"
+    )
     for key, scale, unit in (
         ("xy_m", 100, "cm"),
         ("other_xy_m", 100, "cm"),
@@ -185,6 +215,11 @@ def main() -> None:
             f"{statistics.median(r['release_xy_m'] for r in released) * 100:.1f} cm, height above it "
             f"{statistics.median(r['release_dz_m'] for r in released) * 100:.1f} cm"
         )
+    carried = [r for r in rows if "lift_m" in r]
+    if carried:
+        lift = statistics.median(r["lift_m"] for r in carried)
+        closest = statistics.median(r["carry_closest_xy_m"] for r in carried)
+        print(f"picked: median lift {lift * 100:.1f} cm, closest to the other body {closest * 100:.1f} cm")
     print(f"median closest xy: {statistics.median(r['min_xy_m'] for r in rows) * 100:.1f} cm")
     print(f"median partial width commands: {statistics.median(r['partial_commands'] for r in rows)}")
 

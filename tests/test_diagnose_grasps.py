@@ -56,6 +56,8 @@ def test_grasp_row_reads_closing_and_reopening(diagnose):
     assert row["min_xy_m"] == pytest.approx(0.0)  # the last two snapshots hold the TCP over the body
     assert row["partial_commands"] == 1
     assert row["release_xy_m"] == pytest.approx(0.01) and row["release_dz_m"] == pytest.approx(0.06)
+    assert row["lift_m"] == pytest.approx(0.0575)  # 2.25 cm on the table → 8 cm while grasped
+    assert row["carry_closest_xy_m"] == pytest.approx(math.hypot(0.1, 0.1))
 
 
 def test_grasp_row_without_closing(diagnose):
@@ -63,3 +65,14 @@ def test_grasp_row_without_closing(diagnose):
     row = diagnose.grasp_row(trace, np.array([0.085, 0.085]), closing_width_m=0.07)
     assert not row["picked"] and "step" not in row and "release_step" not in row
     assert row["min_xy_m"] == pytest.approx(0.05)
+
+
+def test_grasp_row_when_the_gripper_reopens_as_it_grasps(diagnose):
+    trace = [
+        snapshot((0.52, 0.00, 0.03), 0.085),
+        snapshot((0.50, 0.00, 0.03), 0.080, grasping=True),  # touches the block, still open wider than 7 cm
+        snapshot((0.50, 0.00, 0.03), 0.085),
+    ]
+    row = diagnose.grasp_row(trace, np.array([0.085, 0.0, 0.085]), closing_width_m=0.07)
+    assert row["picked"] and row["release_step"] == 1 and row["lift_m"] == pytest.approx(0.0)
+    assert row["carry_closest_xy_m"] == pytest.approx(math.hypot(0.1, 0.1))

@@ -364,3 +364,21 @@ def test_gripper_point_spacing_defaults_to_the_voxel_size_and_thins_the_filled_g
 def test_unknown_token_positions_are_rejected_by_name():
     with pytest.raises(ValueError, match="`token_positions` must be one of"):
         LideaConfig(token_positions="corner")
+
+
+def test_binary_gripper_snaps_every_width_to_shut_or_open_and_keeps_the_poses(prepared):
+    observation = {k: v for k, v in prepared.batch.items() if k != ACTION}
+    plain = prepared.policy().eval()
+    binary = prepared.policy(gripper_command_widths=(0.0, 0.085)).eval()
+    binary.load_state_dict(plain.state_dict())
+    torch.manual_seed(0)
+    expected = plain.predict_action_chunk(observation)
+    torch.manual_seed(0)
+    actual = binary.predict_action_chunk(observation)
+    torch.testing.assert_close(actual[..., :-1], expected[..., :-1])
+    torch.testing.assert_close(actual[..., -1], torch.where(expected[..., -1] > 0.0425, 0.085, 0.0))
+    ensembling = prepared.policy(gripper_command_widths=(0.0, 0.085), temporal_ensemble_mode="avg").eval()
+    widths = torch.stack([ensembling.select_action(observation)[:, -1] for _ in range(25)])
+    assert bool(((widths == 0.0) | torch.isclose(widths, torch.tensor(0.085))).all())
+    with pytest.raises(ValueError, match="`gripper_command_widths` must be None or"):
+        LideaConfig(gripper_command_widths=(0.085, 0.0))

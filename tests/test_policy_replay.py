@@ -5,6 +5,9 @@ pre-processor and post-processor from the checkpoint folder), and fed the datase
 their actions: the first action of every predicted chunk must be close to the recorded one. With the old
 defaults (RISE-2's fixed action range, 4-7x wider than the data, epsilon prediction, no state in the head's
 condition) the same training left the positions near the range's middle: see docs/policy.md.
+
+The sim preset no longer puts the TCP state in the condition (its closed-loop shortcut, docs/policy.md); the
+check keeps it, so that 200 steps on 4-frame episodes suffice (without it: 1.9 cm, measured 2026-12-25).
 """
 
 from pathlib import Path
@@ -88,7 +91,7 @@ def train_save_and_replay(dataset_root: Path, checkpoint: Path, *overrides: str)
 
 
 def test_saved_policy_replays_its_training_actions(dataset_root, tmp_path):
-    error = train_save_and_replay(dataset_root, tmp_path / "new")
+    error = train_save_and_replay(dataset_root, tmp_path / "new", "--policy.state_condition=true")
     assert error < 0.01, f"replayed first actions are {error:.3f} m from the recorded ones"
 
 

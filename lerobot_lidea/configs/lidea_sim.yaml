@@ -2,9 +2,9 @@
 #   lerobot-train --config_path=configs/lidea_sim.yaml --dataset.repo_id=local/stack50 --dataset.root=<dataset>
 #   lerobot-eval --policy.path=<out>/checkpoints/last/pretrained_model --env.type=lidea_tabletop \
 #     --env.task=stack --env.observation_width=128 --env.observation_height=96
-# The tiny preset's network with the choices measured in docs/policy.md ("What makes it learn", "Third round",
-# "Fourth round"): x0 ("sample") prediction, the action range fitted to the data, the TCP state in the head's
-# condition, 1 cm voxels above the table top, 8 cm tokens located at their
+# The tiny preset's network with the choices measured in docs/policy.md ("What makes it learn", "Third round"
+# to "Sixth round"): x0 ("sample") prediction, the action range fitted to the data, no TCP state in the head's
+# condition (as RISE-2), 1 cm voxels above the table top, 8 cm tokens located at their
 # voxels' centroid with their position codes in the readout's values, and RISE-2-strength translation
 # augmentation. Any other flag overrides a value here.
 steps: 9000
@@ -60,7 +60,9 @@ policy:
   down_dims: [32, 64]
   diffusion_step_embed_dim: 32
   prediction_type: sample
-  state_condition: true
+  # With the state in the condition the loss falls without reading the scene: after 9000 steps stack picks
+  # 4/50 with it and 18/50 without; close_lid 50/50 either way (docs/policy.md, "Fifth"/"Sixth round").
+  state_condition: false
   # Not TCP-centred: relative to the TCP, the translation augmentation below is a no-op (docs/policy.md).
   action_range_margin_m: 0.02
   augment_translation_m: 0.2

@@ -70,6 +70,9 @@ class LideaConfig(PreTrainedConfig):
             ``random_vision_config``, seeded, for tests and the CPU preset).
         human_encoder / robot_encoder: E_H / E_R (outputs of the distillation); None = ``vision_backbone``.
         human_sampling_ratio: target share of human samples in the loss (None = as sampled from the dataset).
+        gripper_command_widths: (shut, open) widths in metres for a binary gripper: every predicted width
+            snaps to the nearer of the two, as a demo's commands are one or the other; None = the widths as
+            predicted (a chunk unsure *when* to close otherwise commands half-shut jaws).
     """
 
     # Inputs / outputs.
@@ -78,6 +81,7 @@ class LideaConfig(PreTrainedConfig):
     n_action_steps: int = 20
     temporal_ensemble_mode: str | None = None
     act_ensemble_decay: float = 0.01
+    gripper_command_widths: tuple[float, float] | None = None
     camera: str = contract.DEFAULT_CAMERA
 
     normalization_mapping: dict[str, NormalizationMode] = field(
@@ -206,6 +210,14 @@ class LideaConfig(PreTrainedConfig):
             raise ValueError(
                 f"`temporal_ensemble_mode` must be None or one of {ENSEMBLE_MODES}, "
                 f"got {self.temporal_ensemble_mode!r}."
+            )
+        if self.gripper_command_widths is not None and not (
+            len(self.gripper_command_widths) == 2
+            and 0.0 <= self.gripper_command_widths[0] < self.gripper_command_widths[1]
+        ):
+            raise ValueError(
+                "`gripper_command_widths` must be None or (shut, open) widths in metres with "
+                f"0 <= shut < open, got {self.gripper_command_widths}."
             )
         if self.chunk_size % (2 ** (len(self.down_dims) - 1)) != 0:
             raise ValueError(

@@ -290,7 +290,15 @@ class LideaPolicy(PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
         """(B, chunk_size, 10) absolute base-frame TCP poses (un-normalised)."""
         validate_batch(batch, self.config, with_action=False)
-        return self.model.generate_actions(batch, noise=noise)
+        return self.gripper_command(self.model.generate_actions(batch, noise=noise))
+
+    def gripper_command(self, actions: Tensor) -> Tensor:
+        """(..., 10) actions with each width snapped to the nearer `gripper_command_widths` (if set)."""
+        if self.config.gripper_command_widths is None:
+            return actions
+        shut, opened = self.config.gripper_command_widths
+        width = actions[..., -1:]
+        return torch.cat([actions[..., :-1], torch.where(width > (shut + opened) / 2, opened, shut)], dim=-1)
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
@@ -298,7 +306,7 @@ class LideaPolicy(PreTrainedPolicy):
         if self._ensembler is not None:
             if self._ensembler.needs_chunk:
                 self._ensembler.add(self.predict_action_chunk(batch, noise=noise))
-            return self._ensembler.pop_action()
+            return self.gripper_command(self._ensembler.pop_action())  # averaged widths snap again
         if not self._action_queue:
             chunk = self.predict_action_chunk(batch, noise=noise)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
