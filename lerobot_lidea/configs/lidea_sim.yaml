@@ -7,7 +7,9 @@
 # condition (as RISE-2), 1 cm voxels above the table top, 8 cm tokens located at their
 # voxels' centroid with their position codes in the readout's values, and RISE-2-strength translation
 # augmentation. Any other flag overrides a value here.
-steps: 9000
+# stack: 13/50 at 25000 steps (90 min on one core of the 2-core CPU), 8/50 at 15000, 1/50 at 9000 (docs/policy.md,
+# "Sixth round"). close_lid needs only --steps=4000 (50/50).
+steps: 25000
 batch_size: 16
 num_workers: 1
 # Image datasets (no video decoding) are fork-safe; forked workers also inherit the plugin's backport of
@@ -15,7 +17,7 @@ num_workers: 1
 dataloader_multiprocessing_context: fork
 seed: 1000
 log_freq: 100
-save_freq: 3000
+save_freq: 5000
 wandb:
   enable: false
 policy:
