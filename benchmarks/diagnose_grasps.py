@@ -27,6 +27,7 @@ from lerobot.envs.factory import make_env, make_env_pre_post_processors
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.scripts.lerobot_eval import rollout
 
+from lerobot_lidea.policy.configuration_lidea import ENSEMBLE_MODES
 from lerobot_lidea.sim.env_config import LideaTabletopEnvConfig
 from lerobot_lidea.sim.tasks.base import body_yaw
 
@@ -138,11 +139,21 @@ def main() -> None:
     parser.add_argument("--image_height", type=int, default=96)
     parser.add_argument("--closing_width_m", type=float, default=0.07)
     parser.add_argument("--n_action_steps", type=int, default=None, help="override the checkpoint's")
-    parser.add_argument("--temporal_ensemble_mode", default=None, help="override the checkpoint's")
+    parser.add_argument(
+        "--temporal_ensemble_mode", default=None, choices=ENSEMBLE_MODES, help="override the checkpoint's"
+    )
     parser.add_argument(
         "--gripper_command_widths", type=float, nargs=2, default=None, help="(shut, open) m: a binary gripper"
     )
     args = parser.parse_args()
+    if (
+        args.gripper_command_widths is not None
+        and not 0.0 <= args.gripper_command_widths[0] < args.gripper_command_widths[1]
+    ):
+        parser.error(
+            "--gripper_command_widths: expected SHUT OPEN with 0 <= SHUT < OPEN (m), "
+            f"got {args.gripper_command_widths}"
+        )
     if not (args.policy_path / "config.json").is_file():
         parser.error(f"--policy_path: {args.policy_path} has no config.json (not a saved policy)")
 
