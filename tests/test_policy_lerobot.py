@@ -382,3 +382,66 @@ def test_binary_gripper_snaps_every_width_to_shut_or_open_and_keeps_the_poses(pr
     assert bool(((widths == 0.0) | torch.isclose(widths, torch.tensor(0.085))).all())
     with pytest.raises(ValueError, match="`gripper_command_widths` must be None or"):
         LideaConfig(gripper_command_widths=(0.085, 0.0))
+
+
+def test_weight_average_follows_the_warm_up_decay_is_saved_and_samples_the_actions(prepared, tmp_path):
+    policy = prepared.policy(ema_max_decay=0.9999, ema_power=0.75)
+    assert set(policy.get_optim_params()) == set(policy.model.parameters())
+    start = [p.detach().clone() for p in policy.model.parameters()]
+    optimizer = torch.optim.AdamW(policy.get_optim_params(), lr=1e-2)
+    loss, _ = policy.forward(prepared.batch)
+    loss.backward()
+    optimizer.step()
+    policy.update()
+    decay = 1.0 - 2.0**-0.75  # after update 1
+    for before, average, trained in zip(
+        start, policy.ema_model.parameters(), policy.model.parameters(), strict=True
+    ):
+        torch.testing.assert_close(average, decay * before + (1 - decay) * trained)
+    assert int(policy.ema_updates) == 1
+    moved = sum(float((a - t).abs().sum()) for a, t in zip(policy.ema_model.parameters(), start, strict=True))
+    assert moved > 0
+
+    policy.eval().save_pretrained(tmp_path)
+    loaded = LideaPolicy.from_pretrained(tmp_path).eval()
+    assert int(loaded.ema_updates) == 1
+    observation = {k: v for k, v in prepared.batch.items() if k != ACTION}
+    with torch.no_grad():
+        for p in loaded.model.parameters():  # the trained weights do not sample the actions
+            p.add_(torch.randn_like(p))
+    torch.manual_seed(3)
+    expected = policy.predict_action_chunk(observation)
+    torch.manual_seed(3)
+    torch.testing.assert_close(loaded.predict_action_chunk(observation), expected)
+
+
+def test_action_regression_adds_its_weighted_loss_and_trains_the_scene_path(prepared):
+    assert prepared.policy().model.action_regressor is None
+    policy = prepared.policy(action_regression_weight=2.0)
+    torch.manual_seed(5)
+    total, info = policy.model.compute_loss(prepared.batch)
+    policy.model.action_regressor = None
+    torch.manual_seed(5)
+    diffusion, _ = policy.model.compute_loss(prepared.batch)
+    torch.testing.assert_close(
+        total.mean(), diffusion.mean() + 2.0 * info["loss_action_regression"], rtol=0, atol=1e-6
+    )
+    policy = prepared.policy(action_regression_weight=2.0, augment_translation_m=0, augment_rotation_deg=0)
+    loss, info = policy.forward(prepared.batch)
+    loss.backward()
+    assert info["loss_action_regression"] > 0
+    assert policy.model.action_regressor[0].weight.grad.abs().sum() > 0
+    assert policy.model.cloud_encoder.stem[0].weight.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"ema_max_decay": 1.0}, "`ema_max_decay` must be None or in"),
+        ({"ema_power": 0.0}, "`ema_power` must be > 0"),
+        ({"action_regression_weight": -1.0}, "`action_regression_weight` must be >= 0"),
+    ],
+)
+def test_bad_weight_average_or_regression_settings_are_rejected_by_name(changes, message):
+    with pytest.raises(ValueError, match=message):
+        LideaConfig(**changes)

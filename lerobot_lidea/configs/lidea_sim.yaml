@@ -7,9 +7,10 @@
 # condition (as RISE-2), 1 cm voxels above the table top, 8 cm tokens located at their
 # voxels' centroid with their position codes in the readout's values, and RISE-2-strength translation
 # augmentation. Any other flag overrides a value here.
-# stack: 13/50 at 25000 steps (90 min on one core of the 2-core CPU), 8/50 at 15000, 1/50 at 9000 (docs/policy.md,
-# "Sixth round"). close_lid needs only --steps=4000 (50/50).
-steps: 25000
+# stack: 12/50 at these 15000 steps with the action regression (~45 min on the 2-core CPU), 8/50 without it,
+# 13/50 without it at 25000 steps (docs/policy.md, "Sixth"/"Seventh round"). close_lid needs only
+# --steps=4000 (50/50).
+steps: 15000
 batch_size: 16
 num_workers: 1
 # Image datasets (no video decoding) are fork-safe; forked workers also inherit the plugin's backport of
@@ -65,6 +66,9 @@ policy:
   # With the state in the condition the loss falls without reading the scene: after 9000 steps stack picks
   # 4/50 with it and 18/50 without; close_lid 50/50 either way (docs/policy.md, "Fifth"/"Sixth round").
   state_condition: false
+  # An MLP on the condition regresses the chunk beside the diffusion loss: at 15000 steps stack succeeded in
+  # 12/50 with it and 8/50 without (docs/policy.md, "Seventh round").
+  action_regression_weight: 1.0
   # Not TCP-centred: relative to the TCP, the translation augmentation below is a no-op (docs/policy.md).
   action_range_margin_m: 0.02
   augment_translation_m: 0.2

@@ -177,6 +177,10 @@ class LideaConfig(PreTrainedConfig):
     # Also condition the head on the TCP state (normalised like the actions). RISE-2 does not; the state is
     # embodiment-agnostic here (the robot's TCP, or a human frame's fitted virtual gripper).
     state_condition: bool = False
+    # Auxiliary loss (not in RISE-2): an MLP on the condition regresses the normalised chunk, weighted by this
+    # factor (0 = off). It supervises the scene path directly; the diffusion loss reaches it only through the
+    # noisy samples' denoising (docs/policy.md, "Seventh round"). Inference does not use it.
+    action_regression_weight: float = 0.0
     # Centre the geometry on the TCP: the cloud, the patch centres and the action positions are expressed
     # relative to the current TCP position (base-frame axes), so "move to that object" is the same target
     # wherever the gripper is. The action range becomes symmetric (see `fit_action_range`).
@@ -197,6 +201,10 @@ class LideaConfig(PreTrainedConfig):
     optimizer_weight_decay: float = 1e-6
     optimizer_grad_clip_norm: float = 0.0
     scheduler_warmup_steps: int = 2000
+    # Exponential moving average of the weights for inference (Diffusion Policy's EMA; not in RISE-2): after
+    # update n the average moves with decay min(ema_max_decay, 1 - (1 + n) ** -ema_power). None = off.
+    ema_max_decay: float | None = None
+    ema_power: float = 0.75
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -274,6 +282,12 @@ class LideaConfig(PreTrainedConfig):
                 f"`scene_encoder_strides` {self.scene_encoder_strides} must hold one stride >= 1 per "
                 f"stage of `scene_encoder_planes` {self.scene_encoder_planes}."
             )
+        if not self.action_regression_weight >= 0:
+            raise ValueError(f"`action_regression_weight` must be >= 0, got {self.action_regression_weight}.")
+        if self.ema_max_decay is not None and not 0.0 < self.ema_max_decay < 1.0:
+            raise ValueError(f"`ema_max_decay` must be None or in (0, 1), got {self.ema_max_decay}.")
+        if not self.ema_power > 0:
+            raise ValueError(f"`ema_power` must be > 0, got {self.ema_power}.")
         if self.prediction_type not in ("epsilon", "sample"):
             raise ValueError(
                 f"`prediction_type` must be 'epsilon' or 'sample', got {self.prediction_type!r}."

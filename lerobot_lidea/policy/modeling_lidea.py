@@ -15,6 +15,7 @@ sin/cos codes → readout transformer → ConditionalUnet1D + DDIM over the norm
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from typing import TYPE_CHECKING, Any
 
@@ -23,6 +24,7 @@ from huggingface_hub import ModelCard
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
+from torch.nn import functional as F
 
 from lerobot_lidea.dataset import contract
 from lerobot_lidea.dataset.contract import Embodiment
@@ -140,7 +142,17 @@ class LideaModel(nn.Module):
             config.readout_value_positions,
         )
         state_dim = contract.STATE_DIM if config.state_condition else 0
-        self.head = DiffusionActionHead(config, cond_dim=config.hidden_dim + state_dim)
+        cond_dim = config.hidden_dim + state_dim
+        self.head = DiffusionActionHead(config, cond_dim=cond_dim)
+        self.action_regressor = (
+            nn.Sequential(
+                nn.Linear(cond_dim, cond_dim),
+                nn.Mish(),
+                nn.Linear(cond_dim, config.chunk_size * config.action_feature.shape[0]),
+            )
+            if config.action_regression_weight > 0
+            else None
+        )
         self.action_normalizer = ActionNormalizer(
             config.action_xyz_min, config.action_xyz_max, config.gripper_width_max
         )
@@ -223,7 +235,7 @@ class LideaModel(nn.Module):
         return self.condition(readout, shift_positions(state[:, None], -origin)[:, 0]), origin, stats
 
     def compute_loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
-        """Per-sample diffusion loss (B,) on the normalised, augmented chunk."""
+        """Per-sample loss (B,) on the normalised, augmented chunk: diffusion (+ the weighted regression)."""
         cloud, mask, centres, centres_valid = self.observation_geometry(batch)
         actions = batch[ACTION].float()
         state = batch[contract.STATE_KEY].float()
@@ -234,7 +246,14 @@ class LideaModel(nn.Module):
             actions = transform_tcp_vectors(transforms, actions)
             state = transform_tcp_vectors(transforms, state[:, None])[:, 0]
         cond, origin, stats = self.encode_condition(batch, cloud, mask, centres, centres_valid, state)
-        return self.head.loss(self.normalized_target(actions, origin), cond), stats
+        target = self.normalized_target(actions, origin)
+        loss = self.head.loss(target, cond)
+        if self.action_regressor is not None:
+            regressed = self.action_regressor(cond).view_as(target)
+            regression = F.mse_loss(regressed, target, reduction="none").mean(dim=(1, 2))
+            stats["loss_action_regression"] = float(regression.detach().mean())
+            loss = loss + self.config.action_regression_weight * regression
+        return loss, stats
 
     def normalized_target(self, actions: Tensor, origin: Tensor) -> Tensor:
         """(B, T, 10) base-frame poses → the head's normalised target, relative to ``origin`` (B, 1, 3)."""
@@ -267,10 +286,32 @@ class LideaPolicy(PreTrainedPolicy):
             )
         self.config = config
         self.model = LideaModel(config)
+        # The weights' moving average (`ema_max_decay`): in the checkpoint beside the trained weights, so a
+        # resumed run goes on averaging; inference uses it.
+        self.ema_model = copy.deepcopy(self.model).requires_grad_(False) if config.ema_max_decay else None
+        if self.ema_model is not None:
+            self.register_buffer("ema_updates", torch.zeros((), dtype=torch.long))
         self.reset()
 
+    @property
+    def inference_model(self) -> LideaModel:
+        """The model actions are sampled from: the moving average if kept, else the trained weights."""
+        return self.model if self.ema_model is None else self.ema_model
+
     def get_optim_params(self) -> Any:
-        return self.parameters()
+        return self.model.parameters()
+
+    @torch.no_grad()
+    def update(self) -> None:
+        """After each optimiser step (``lerobot-train`` calls it): move the average towards the weights."""
+        if self.ema_model is None:
+            return
+        self.ema_updates += 1
+        warm_up = 1.0 - (1.0 + float(self.ema_updates)) ** -self.config.ema_power
+        decay = min(self.config.ema_max_decay, warm_up)
+        torch._foreach_lerp_(list(self.ema_model.parameters()), list(self.model.parameters()), 1.0 - decay)
+        for average, current in zip(self.ema_model.buffers(), self.model.buffers(), strict=True):
+            average.copy_(current)
 
     def reset(self) -> None:
         """Start of an episode: drop queued actions and ensembled chunks."""
@@ -290,7 +331,7 @@ class LideaPolicy(PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
         """(B, chunk_size, 10) absolute base-frame TCP poses (un-normalised)."""
         validate_batch(batch, self.config, with_action=False)
-        return self.gripper_command(self.model.generate_actions(batch, noise=noise))
+        return self.gripper_command(self.inference_model.generate_actions(batch, noise=noise))
 
     def gripper_command(self, actions: Tensor) -> Tensor:
         """(..., 10) actions with each width snapped to the nearer `gripper_command_widths` (if set)."""
