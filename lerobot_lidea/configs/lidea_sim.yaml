@@ -7,8 +7,8 @@
 # condition (as RISE-2), 1 cm voxels above the table top, 8 cm tokens located at their
 # voxels' centroid with their position codes in the readout's values, and RISE-2-strength translation
 # augmentation. Any other flag overrides a value here.
-# stack: 12/50 at these 15000 steps with the action regression (~45 min on the 2-core CPU), 8/50 without it,
-# 13/50 without it at 25000 steps (docs/policy.md, "Sixth"/"Seventh round"). close_lid needs only
+# stack: 12/50 and 15/50 (training seeds 1000, 1001) at these 15000 steps with the action regression (~45 min
+# on the 2-core CPU), 8/50 without it, 13/50 without it at 25000 steps (docs/policy.md, "Sixth"/"Seventh round"). close_lid needs only
 # --steps=4000 (50/50).
 steps: 15000
 batch_size: 16
@@ -67,7 +67,7 @@ policy:
   # 4/50 with it and 18/50 without; close_lid 50/50 either way (docs/policy.md, "Fifth"/"Sixth round").
   state_condition: false
   # An MLP on the condition regresses the chunk beside the diffusion loss: at 15000 steps stack succeeded in
-  # 12/50 with it and 8/50 without (docs/policy.md, "Seventh round").
+  # 12/50 and 15/50 (two seeds) with it and 8/50 without (docs/policy.md, "Seventh round").
   action_regression_weight: 1.0
   # Not TCP-centred: relative to the TCP, the translation augmentation below is a no-op (docs/policy.md).
   action_range_margin_m: 0.02
