@@ -17,6 +17,7 @@ Use development seeds, never the evaluation seeds a result is reported on.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 from pathlib import Path
 
@@ -146,26 +147,21 @@ def main() -> None:
         "--gripper_command_widths", type=float, nargs=2, default=None, help="(shut, open) m: a binary gripper"
     )
     args = parser.parse_args()
-    if (
-        args.gripper_command_widths is not None
-        and not 0.0 <= args.gripper_command_widths[0] < args.gripper_command_widths[1]
-    ):
-        parser.error(
-            "--gripper_command_widths: expected SHUT OPEN with 0 <= SHUT < OPEN (m), "
-            f"got {args.gripper_command_widths}"
-        )
     if not (args.policy_path / "config.json").is_file():
         parser.error(f"--policy_path: {args.policy_path} has no config.json (not a saved policy)")
 
     policy_cfg = PreTrainedConfig.from_pretrained(args.policy_path)
     policy_cfg.pretrained_path = str(args.policy_path)
     policy_cfg.device = "cpu"
-    if args.n_action_steps is not None:
-        policy_cfg.n_action_steps = args.n_action_steps
-    if args.temporal_ensemble_mode is not None:
-        policy_cfg.temporal_ensemble_mode = args.temporal_ensemble_mode
-    if args.gripper_command_widths is not None:
-        policy_cfg.gripper_command_widths = tuple(args.gripper_command_widths)
+    overrides = {
+        "n_action_steps": args.n_action_steps,
+        "temporal_ensemble_mode": args.temporal_ensemble_mode,
+        "gripper_command_widths": args.gripper_command_widths and tuple(args.gripper_command_widths),
+    }
+    try:  # through the config's own checks
+        policy_cfg = dataclasses.replace(policy_cfg, **{k: v for k, v in overrides.items() if v is not None})
+    except ValueError as error:
+        parser.error(f"an override of {args.policy_path}/config.json: {error}")
     env_cfg = LideaTabletopEnvConfig(
         task=args.task, observation_width=args.image_width, observation_height=args.image_height
     )

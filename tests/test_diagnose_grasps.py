@@ -76,3 +76,21 @@ def test_grasp_row_when_the_gripper_reopens_as_it_grasps(diagnose):
     row = diagnose.grasp_row(trace, np.array([0.085, 0.0, 0.085]), closing_width_m=0.07)
     assert row["picked"] and row["release_step"] == 1 and row["lift_m"] == pytest.approx(0.0)
     assert row["carry_closest_xy_m"] == pytest.approx(math.hypot(0.1, 0.1))
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--gripper_command_widths", "0.085", "0.0"], "`gripper_command_widths` must be None or"),
+        (["--n_action_steps", "0"], "`n_action_steps` must be in"),
+    ],
+)
+def test_overrides_go_through_the_config_checks(diagnose, tmp_path, monkeypatch, capsys, flags, message):
+    from lerobot_lidea.policy.configuration_lidea import LideaConfig
+
+    LideaConfig().save_pretrained(tmp_path)
+    argv = ["diagnose_grasps.py", f"--policy_path={tmp_path}", "--task=stack", *flags]
+    monkeypatch.setattr("sys.argv", argv)
+    with pytest.raises(SystemExit):
+        diagnose.main()
+    assert message in capsys.readouterr().err

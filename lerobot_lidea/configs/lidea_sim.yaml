@@ -8,8 +8,8 @@
 # voxels' centroid with their position codes in the readout's values, and RISE-2-strength translation
 # augmentation. Any other flag overrides a value here.
 # stack: 12/50 and 15/50 (training seeds 1000, 1001) at these 15000 steps with the action regression (~45 min
-# on the 2-core CPU), 8/50 without it, 13/50 without it at 25000 steps (docs/policy.md, "Sixth"/"Seventh round"). close_lid needs only
-# --steps=4000 (50/50).
+# on the 2-core CPU), 8/50 without it, 13/50 without it at 25000 steps (docs/policy.md, "Sixth"/"Seventh
+# round"). close_lid needs only --steps=4000 (50/50).
 steps: 15000
 batch_size: 16
 num_workers: 1
