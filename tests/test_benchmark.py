@@ -11,7 +11,7 @@ import pytest
 
 from lerobot_lidea.benchmark.cells import CELL_NAMES
 from lerobot_lidea.benchmark.cli import main
-from lerobot_lidea.benchmark.config import BenchmarkConfig, EncodersConfig
+from lerobot_lidea.benchmark.config import BenchmarkConfig, EncodersConfig, PolicyRunConfig
 from lerobot_lidea.benchmark.results import claim_check, results_table, wilson_interval, write_results
 from lerobot_lidea.benchmark.runner import Benchmark
 
@@ -174,6 +174,21 @@ def test_cells_share_data_and_seeds_and_switch_encoders_filters_and_ood(tmp_path
     assert "--ood=true" in commands["data_human_ood"] and "--seed=10" in commands["data_robot_rest"]
     ranges = BenchmarkConfig(encoders=EncodersConfig(pairs_frames=8)).seed_ranges()
     assert ranges["--encoders.stage1_seed"] == (30_000, 30_000)  # one sequence of 8 frames
+
+
+def test_more_training_processes_run_lerobot_train_under_torchrun(tmp_path):
+    plain = BenchmarkConfig(output_dir=str(tmp_path / "plain"))
+    assert Benchmark(plain).stages["train_robot_50"].command.startswith("lerobot-train ")
+    cfg = BenchmarkConfig(
+        output_dir=str(tmp_path / "ddp"), policy=PolicyRunConfig(num_processes=2, batch_size=8)
+    )
+    command = Benchmark(cfg).stages["train_robot_50"].command
+    assert command.startswith("torchrun --standalone --nproc_per_node=2 ") and "--batch_size=8" in command
+    assert command.split()[3].endswith("lerobot-train")
+    assert "num_processes" not in plain.fingerprint_fields()["policy"]  # 1 = absent: old folders keep theirs
+    assert cfg.fingerprint_fields()["policy"]["num_processes"] == 2
+    with pytest.raises(Exception, match="--policy.num_processes must be >= 1"):
+        BenchmarkConfig(policy=PolicyRunConfig(num_processes=0)).validate()
 
 
 def test_pretrained_teacher_is_a_stage_zero_distillation_every_encoder_user_waits_for(tmp_path):

@@ -434,12 +434,32 @@ def test_action_regression_adds_its_weighted_loss_and_trains_the_scene_path(prep
     assert policy.model.cloud_encoder.stem[0].weight.grad.abs().sum() > 0
 
 
+def test_regression_inference_executes_the_regressors_chunk_without_sampling(prepared):
+    policy = prepared.policy(action_regression_weight=1.0, action_inference="regression").eval()
+    observation = {k: v for k, v in prepared.batch.items() if k != ACTION}
+    noise_shape = (len(observation[contract.STATE_KEY]), policy.config.chunk_size, 10)
+    first = policy.predict_action_chunk(observation, noise=torch.randn(noise_shape))
+    torch.testing.assert_close(
+        policy.predict_action_chunk(observation, noise=torch.randn(noise_shape)), first
+    )
+    with torch.no_grad():
+        policy.model.action_regressor[-1].bias.add_(0.05)  # the regressor's chunk is what is executed
+    assert not torch.allclose(policy.predict_action_chunk(observation), first)
+    policy.config.action_inference = "diffusion"
+    sampled = policy.predict_action_chunk(observation, noise=torch.randn(noise_shape))
+    assert not torch.allclose(
+        policy.predict_action_chunk(observation, noise=torch.randn(noise_shape)), sampled
+    )
+
+
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
         ({"ema_max_decay": 1.0}, "`ema_max_decay` must be None or in"),
         ({"ema_power": 0.0}, "`ema_power` must be > 0"),
         ({"action_regression_weight": -1.0}, "`action_regression_weight` must be >= 0"),
+        ({"action_inference": "mean"}, "`action_inference` must be 'diffusion' or 'regression'"),
+        ({"action_inference": "regression"}, "needs `action_regression_weight` > 0"),
     ],
 )
 def test_bad_weight_average_or_regression_settings_are_rejected_by_name(changes, message):

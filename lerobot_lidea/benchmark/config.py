@@ -92,6 +92,10 @@ class PolicyRunConfig:
     batch_size: int | None = None
     seed: int | None = None
     human_sampling_ratio: float | None = 0.5  # cells with both embodiments; None = as sampled
+    # Training processes per cell: > 1 runs `lerobot-train` under torchrun, data-parallel through LeRobot's
+    # Accelerator, with `batch_size` per process (docs/performance.md: on the 2-core CPU two processes of 8
+    # run 1.4x faster than one of 16).
+    num_processes: int = 1
     extra_args: list[str] = field(default_factory=list)  # more lerobot-train flags, verbatim
 
 
@@ -130,6 +134,7 @@ class BenchmarkConfig:
             ("--encoders.frames_per_sequence", self.encoders.frames_per_sequence, 1),
             ("--policy.steps", self.policy.steps, 1),
             ("--policy.batch_size", self.policy.batch_size, 1),
+            ("--policy.num_processes", self.policy.num_processes, 1),
             ("--eval.batch_size", self.eval.batch_size, 1),
         ):
             if value is not None and value < minimum:
@@ -184,8 +189,10 @@ class BenchmarkConfig:
         their content's SHA-256 (an edited preset is a different config)."""
         fields = {k: v for k, v in asdict(self).items() if k not in NOT_FINGERPRINTED}
         presets = [("policy", "preset"), ("encoders", "stage1_preset"), ("encoders", "stage2_preset")]
+        # Off = absent, so that folders made before an option existed keep their fingerprint.
+        if fields["policy"]["num_processes"] == 1:
+            del fields["policy"]["num_processes"]
         if fields["encoders"]["teacher_pretrain_preset"] is None:
-            # Off = absent, so that folders made before the option existed keep their fingerprint.
             del fields["encoders"]["teacher_pretrain_preset"]
         else:
             presets.append(("encoders", "teacher_pretrain_preset"))

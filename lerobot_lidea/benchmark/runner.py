@@ -32,7 +32,7 @@ from lerobot_lidea.benchmark.cells import BY_NAME, CELL_NAMES, Cell, select_cell
 from lerobot_lidea.benchmark.config import BenchmarkConfig, policy_preset_backbone, preset_value
 from lerobot_lidea.benchmark.results import eval_metrics, write_results
 from lerobot_lidea.cli.report import parse_train_log
-from lerobot_lidea.cli.stages import merge_datasets, run_console_script, run_stage, stage_seconds
+from lerobot_lidea.cli.stages import merge_datasets, run_console_script, run_stage, script_path, stage_seconds
 from lerobot_lidea.sim.tasks import make_task
 from lerobot_lidea.utils.cli import UsageError
 
@@ -297,8 +297,16 @@ class Benchmark:
             dataset, robot, human = self.datasets(trained)
             robot_encoder, encoder_stages = self._robot_encoder(trained)
             teacher_stage = (self.teacher_stage,) if self.teacher_stage else ()
+            launcher = ["lerobot-train"]
+            if c.policy.num_processes > 1:
+                launcher = [
+                    "torchrun",
+                    "--standalone",
+                    f"--nproc_per_node={c.policy.num_processes}",
+                    script_path("lerobot-train"),
+                ]
             argv = [
-                "lerobot-train",
+                *launcher,
                 f"--config_path={c.policy.preset}",
                 f"--dataset.repo_id=local/{dataset}",
                 f"--dataset.root={self.data / dataset}",

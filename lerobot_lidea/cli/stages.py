@@ -19,10 +19,15 @@ from tqdm import tqdm
 LOG_TAIL_LINES = 25
 
 
+def script_path(name: str) -> str:
+    """This interpreter's environment's console script ``name`` (even if it is not on PATH), else ``name``."""
+    script = Path(sys.executable).with_name(name)
+    return str(script) if script.exists() else name
+
+
 def console_script(argv: list[str]) -> list[str]:
     """Run a console script from this interpreter's environment, even if it is not on PATH."""
-    script = Path(sys.executable).with_name(argv[0])
-    return [str(script), *argv[1:]] if script.exists() else argv
+    return [script_path(argv[0]), *argv[1:]]
 
 
 def run_console_script(argv: list[str], log_path: Path) -> None:

@@ -179,8 +179,11 @@ class LideaConfig(PreTrainedConfig):
     state_condition: bool = False
     # Auxiliary loss (not in RISE-2): an MLP on the condition regresses the normalised chunk, weighted by this
     # factor (0 = off). It supervises the scene path directly; the diffusion loss reaches it only through the
-    # noisy samples' denoising (docs/policy.md, "Seventh round"). Inference does not use it.
+    # noisy samples' denoising (docs/policy.md, "Seventh round").
     action_regression_weight: float = 0.0
+    # Where the executed chunk comes from: "diffusion" (the head's DDIM samples, as RISE-2) or "regression"
+    # (the regressor's deterministic chunk; needs `action_regression_weight` > 0 at training).
+    action_inference: str = "diffusion"
     # Centre the geometry on the TCP: the cloud, the patch centres and the action positions are expressed
     # relative to the current TCP position (base-frame axes), so "move to that object" is the same target
     # wherever the gripper is. The action range becomes symmetric (see `fit_action_range`).
@@ -284,6 +287,12 @@ class LideaConfig(PreTrainedConfig):
             )
         if not self.action_regression_weight >= 0:
             raise ValueError(f"`action_regression_weight` must be >= 0, got {self.action_regression_weight}.")
+        if self.action_inference not in ("diffusion", "regression"):
+            raise ValueError(
+                f"`action_inference` must be 'diffusion' or 'regression', got {self.action_inference!r}."
+            )
+        if self.action_inference == "regression" and not self.action_regression_weight > 0:
+            raise ValueError("`action_inference='regression'` needs `action_regression_weight` > 0.")
         if self.ema_max_decay is not None and not 0.0 < self.ema_max_decay < 1.0:
             raise ValueError(f"`ema_max_decay` must be None or in (0, 1), got {self.ema_max_decay}.")
         if not self.ema_power > 0:

@@ -264,8 +264,11 @@ class LideaModel(nn.Module):
         """(B, chunk, 10) absolute base-frame TCP poses."""
         state = batch[contract.STATE_KEY].float()
         cond, origin, _ = self.encode_condition(batch, *self.observation_geometry(batch), state)
-        actions = self.action_normalizer.unnormalize(self.head.sample(cond, noise=noise))
-        return shift_positions(actions, origin)
+        if self.config.action_inference == "regression":
+            chunk = self.action_regressor(cond).view(len(cond), self.config.chunk_size, -1).clamp(-1.0, 1.0)
+        else:
+            chunk = self.head.sample(cond, noise=noise)
+        return shift_positions(self.action_normalizer.unnormalize(chunk), origin)
 
 
 class LideaPolicy(PreTrainedPolicy):
