@@ -176,15 +176,15 @@ def test_cells_share_data_and_seeds_and_switch_encoders_filters_and_ood(tmp_path
     assert ranges["--encoders.stage1_seed"] == (30_000, 30_000)  # one sequence of 8 frames
 
 
-def test_more_training_processes_run_lerobot_train_under_torchrun(tmp_path):
+def test_more_training_processes_run_lerobot_train_under_accelerate_launch(tmp_path):
     plain = BenchmarkConfig(output_dir=str(tmp_path / "plain"))
     assert Benchmark(plain).stages["train_robot_50"].command.startswith("lerobot-train ")
     cfg = BenchmarkConfig(
         output_dir=str(tmp_path / "ddp"), policy=PolicyRunConfig(num_processes=2, batch_size=8)
     )
     command = Benchmark(cfg).stages["train_robot_50"].command
-    assert command.startswith("torchrun --standalone --nproc_per_node=2 ") and "--batch_size=8" in command
-    assert command.split()[3].endswith("lerobot-train")
+    assert command.startswith("accelerate launch --multi_gpu --num_processes=2 ") and "--batch_size=8" in command
+    assert command.split()[4].endswith("lerobot-train")
     assert "num_processes" not in plain.fingerprint_fields()["policy"]  # 1 = absent: old folders keep theirs
     assert cfg.fingerprint_fields()["policy"]["num_processes"] == 2
     with pytest.raises(Exception, match="--policy.num_processes must be >= 1"):

@@ -92,9 +92,9 @@ class PolicyRunConfig:
     batch_size: int | None = None
     seed: int | None = None
     human_sampling_ratio: float | None = 0.5  # cells with both embodiments; None = as sampled
-    # Training processes per cell: > 1 runs `lerobot-train` under torchrun, data-parallel through LeRobot's
-    # Accelerator, with `batch_size` per process (docs/performance.md: on the 2-core CPU two processes of 8
-    # run 1.4x faster than one of 16).
+    # Training processes per cell: > 1 runs `lerobot-train` under `accelerate launch`, data-parallel, with
+    # `batch_size` per process (docs/performance.md: on the 2-core CPU two processes of 8 run 1.4x faster
+    # than one of 16).
     num_processes: int = 1
     extra_args: list[str] = field(default_factory=list)  # more lerobot-train flags, verbatim
 

@@ -300,9 +300,10 @@ class Benchmark:
             launcher = ["lerobot-train"]
             if c.policy.num_processes > 1:
                 launcher = [
-                    "torchrun",
-                    "--standalone",
-                    f"--nproc_per_node={c.policy.num_processes}",
+                    "accelerate",
+                    "launch",
+                    "--multi_gpu",  # with --cpu, accelerate would start one process
+                    f"--num_processes={c.policy.num_processes}",
                     script_path("lerobot-train"),
                 ]
             argv = [
