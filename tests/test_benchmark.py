@@ -183,7 +183,8 @@ def test_more_training_processes_run_lerobot_train_under_accelerate_launch(tmp_p
         output_dir=str(tmp_path / "ddp"), policy=PolicyRunConfig(num_processes=2, batch_size=8)
     )
     command = Benchmark(cfg).stages["train_robot_50"].command
-    assert command.startswith("accelerate launch --multi_gpu --num_processes=2 ") and "--batch_size=8" in command
+    assert command.startswith("accelerate launch --multi_gpu --num_processes=2 ")
+    assert "--batch_size=8" in command
     assert command.split()[4].endswith("lerobot-train")
     assert "num_processes" not in plain.fingerprint_fields()["policy"]  # 1 = absent: old folders keep theirs
     assert cfg.fingerprint_fields()["policy"]["num_processes"] == 2
