@@ -35,8 +35,11 @@ DETERMINISTIC = [
     "--policy.color_jitter_p=0",
     "--policy.dropout=0",
 ]
-# What the preset replaced (docs/policy.md): RISE-2's fixed range, epsilon, a readout-only condition.
+# What the preset replaced (docs/policy.md): RISE-2's fixed range, epsilon, a readout-only condition, the
+# diffusion head's samples alone.
 OLD_DEFAULTS = [
+    "--policy.action_inference=diffusion",
+    "--policy.action_regression_weight=0",
     "--policy.prediction_type=epsilon",
     "--policy.state_condition=false",
     f"--policy.action_xyz_min={list(RISE2_ACTION_XYZ_MIN)}",

@@ -7,9 +7,11 @@
 # condition (as RISE-2), 1 cm voxels above the table top, 8 cm tokens located at their
 # voxels' centroid with their position codes in the readout's values, and RISE-2-strength translation
 # augmentation. Any other flag overrides a value here.
-# stack: 12/50 and 15/50 (training seeds 1000, 1001) at these 15000 steps with the action regression (~45 min
-# on the 2-core CPU), 8/50 without it, 13/50 without it at 25000 steps (docs/policy.md, "Sixth"/"Seventh
-# round"). close_lid needs only --steps=4000 (50/50).
+# stack: 21/50 at these 15000 steps with the regressed chunk executed (7/50 sampling the diffusion head of the
+# same network), 9-15/50 with the regression at weight 1 and diffusion sampling, 8/50 without the regression
+# (docs/policy.md, "Sixth" to "Eighth round"). Both cores in ~43 min: accelerate launch --multi_gpu
+# --num_processes=2 $(which lerobot-train) --config_path=... --batch_size=8 --policy.device=cpu
+# (docs/performance.md). close_lid needs only --steps=4000 (50/50).
 steps: 15000
 batch_size: 16
 num_workers: 1
@@ -66,9 +68,12 @@ policy:
   # With the state in the condition the loss falls without reading the scene: after 9000 steps stack picks
   # 4/50 with it and 18/50 without; close_lid 50/50 either way (docs/policy.md, "Fifth"/"Sixth round").
   state_condition: false
-  # An MLP on the condition regresses the chunk beside the diffusion loss: at 15000 steps stack succeeded in
-  # 12/50 and 15/50 (two seeds) with it and 8/50 without (docs/policy.md, "Seventh round").
-  action_regression_weight: 1.0
+  # An MLP on the condition regresses the chunk beside the diffusion loss, and its chunk is what is executed:
+  # on stack 21/50 against 7/50 sampling the same network's diffusion head (paired over the same 50 seeds,
+  # McNemar p = 0.004); at weight 1, 16/50 against 9/50 (docs/policy.md, "Seventh"/"Eighth round").
+  # --policy.action_inference=diffusion samples the head instead, as RISE-2 (for multimodal demos).
+  action_regression_weight: 5.0
+  action_inference: regression
   # Not TCP-centred: relative to the TCP, the translation augmentation below is a no-op (docs/policy.md).
   action_range_margin_m: 0.02
   augment_translation_m: 0.2
