@@ -249,11 +249,15 @@ class LideaModel(nn.Module):
         target = self.normalized_target(actions, origin)
         loss = self.head.loss(target, cond)
         if self.action_regressor is not None:
-            regressed = self.action_regressor(cond).view_as(target)
+            regressed = self.regressed_chunk(cond)
             regression = F.mse_loss(regressed, target, reduction="none").mean(dim=(1, 2))
             stats["loss_action_regression"] = float(regression.detach().mean())
             loss = loss + self.config.action_regression_weight * regression
         return loss, stats
+
+    def regressed_chunk(self, cond: Tensor) -> Tensor:
+        """The regressor's normalised chunk (B, chunk, 10) from the head's condition."""
+        return self.action_regressor(cond).view(len(cond), self.config.chunk_size, -1)
 
     def normalized_target(self, actions: Tensor, origin: Tensor) -> Tensor:
         """(B, T, 10) base-frame poses → the head's normalised target, relative to ``origin`` (B, 1, 3)."""
@@ -265,7 +269,7 @@ class LideaModel(nn.Module):
         state = batch[contract.STATE_KEY].float()
         cond, origin, _ = self.encode_condition(batch, *self.observation_geometry(batch), state)
         if self.config.action_inference == "regression":
-            chunk = self.action_regressor(cond).view(len(cond), self.config.chunk_size, -1).clamp(-1.0, 1.0)
+            chunk = self.regressed_chunk(cond).clamp(-1.0, 1.0)
         else:
             chunk = self.head.sample(cond, noise=noise)
         return shift_positions(self.action_normalizer.unnormalize(chunk), origin)
