@@ -8,7 +8,7 @@
 # voxels' centroid with their position codes in the readout's values, and RISE-2-strength translation
 # augmentation. Any other flag overrides a value here.
 # stack: 21/50 and 13/50 (two trainings) at these 15000 steps with the regressed chunk executed (7/50 sampling
-# the diffusion head of the first network), 9-15/50 with the regression at weight 1 and diffusion sampling,
+# the diffusion head of the 21/50 network), 9-15/50 with the regression at weight 1 and diffusion sampling,
 # 8/50 without the regression (docs/policy.md, "Sixth" to "Eighth round"). Both cores, ~47 min: accelerate launch --multi_gpu
 # --num_processes=2 $(which lerobot-train) --config_path=... --batch_size=8 --policy.device=cpu
 # (docs/performance.md). close_lid needs only --steps=4000 (50/50).
